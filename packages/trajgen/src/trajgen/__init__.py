@@ -1,2 +1,51 @@
-"""Husky trajectory datasets."""
-__version__ = "0.1.0"
+"""trajgen: Clearpath Husky trajectories in a walled square, as sharded, checksummed datasets.
+
+Importing the package registers the Gymnasium id ``trajgen/HuskySquare-v0``.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+import gymnasium
+
+from trajgen.config import (
+    ArenaConfig,
+    EnvConfig,
+    GenerationConfig,
+    NoiseConfig,
+    PhysicsConfig,
+    PolicyConfig,
+    RobotConfig,
+)
+from trajgen.errors import ConfigError, DatasetError, TrajgenError
+from trajgen.policy import WallAvoidingRandomPolicy
+
+try:
+    __version__ = version("trajgen")
+except PackageNotFoundError:  # running from a source tree without installing
+    __version__ = "0.0.0"
+
+ENV_ID = "trajgen/HuskySquare-v0"
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="trajgen.env:HuskySquareEnv",
+        max_episode_steps=EnvConfig().n_steps,
+        nondeterministic=False,
+    )
+
+__all__ = [
+    "ENV_ID",
+    "ArenaConfig",
+    "ConfigError",
+    "DatasetError",
+    "EnvConfig",
+    "GenerationConfig",
+    "NoiseConfig",
+    "PhysicsConfig",
+    "PolicyConfig",
+    "RobotConfig",
+    "TrajgenError",
+    "WallAvoidingRandomPolicy",
+    "__version__",
+]

@@ -1,0 +1,239 @@
+"""Typed, frozen configuration of the arena, robot, physics, policy, noise and dataset generation.
+
+Every parameter carries its SI unit in its name or its comment. Building a config from a mapping with
+an unknown key raises :class:`~trajgen.errors.ConfigError`; a typo is never silently ignored.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal
+
+from trajgen.errors import ConfigError
+
+#: Angular-velocity command of each of the 7 steering actions (rad/s): −2.25 + 0.75·k, k = 0 … 6.
+N_ACTIONS = 7
+
+
+def action_to_cmd_ang(action):
+    """Commanded angular velocity (rad/s) of steering action(s) ``action`` ∈ {0 … 6}."""
+    return -2.25 + 0.75 * action
+
+
+@dataclass(frozen=True)
+class ArenaConfig:
+    """The walled square the robot drives in.
+
+    The arena is [−side_m/2, side_m/2]² in the world frame; walls are boxes standing just outside it.
+    """
+
+    side_m: float = 6.4  # inner side length of the square (m)
+    wall_thickness_m: float = 0.2
+    wall_height_m: float = 0.5
+
+    def __post_init__(self):
+        _positive(self, "side_m", "wall_thickness_m", "wall_height_m")
+
+    @property
+    def half_m(self) -> float:
+        return self.side_m / 2
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The Clearpath Husky and how it is driven.
+
+    The Husky's published limits are 1.0 m/s forward and 2.0 rad/s yaw (``husky_control/config/control.yaml``).
+    The default forward speed of 0.5 m/s is half the top speed, so the robot can also turn at full rate; a
+    100-step trajectory at the default control period covers 10 m, 1.6 arena sides (see docs/trajgen.md).
+    """
+
+    forward_speed_mps: float = 0.5  # commanded forward speed, constant (m/s)
+    wheel_radius_m: float = 0.17775  # from the URDF
+    track_m: float = 0.5708  # lateral distance between the wheel centres, from the URDF
+    # Skid-steer wheels slip sideways, so a turn needs a larger wheel-speed difference than the geometric track
+    # predicts; ROS's diff_drive_controller for the Husky uses this multiplier (husky_control/control.yaml).
+    wheel_separation_multiplier: float = 1.875
+    # Gains of the yaw-rate PI loop run at the physics rate (feed-forward + feedback on the measured yaw rate);
+    # set both to 0 for the open-loop drive.
+    yaw_kp: float = 2.0  # (dimensionless) wheel yaw-command correction per rad/s of yaw-rate error
+    yaw_ki: float = 20.0  # (1/s) integral gain
+    max_wheel_torque_nm: float = 50.0  # velocity-control motor torque limit per wheel (N·m)
+    half_length_m: float = 0.5037  # half of the chassis collision box length
+    half_width_m: float = 0.2855  # half of the chassis collision box width
+
+    def __post_init__(self):
+        _positive(self, "wheel_radius_m", "track_m", "wheel_separation_multiplier", "max_wheel_torque_nm")
+        if self.forward_speed_mps < 0:
+            raise ConfigError(f"robot.forward_speed_mps: expected >= 0 m/s, got {self.forward_speed_mps}")
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """pybullet engine settings. Defaults are chosen for speed and validated against a 1/240 s reference."""
+
+    timestep_s: float = 1 / 30  # physics step (s); pybullet's own default is 1/240
+    solver_iterations: int = 10  # pybullet's default is 50
+    merge_fixed_links: bool = True  # URDF_MERGE_FIXED_LINKS: fewer bodies, same collision shapes
+    gravity_mps2: float = 9.81
+
+    def __post_init__(self):
+        _positive(self, "timestep_s", "solver_iterations", "gravity_mps2")
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Uniform random steering with a last-moment wall override.
+
+    Each step draws one of the 7 actions uniformly. Only if the step would bring the robot centre within
+    ``margin_m`` of a wall does the override pick, among the actions, the one whose ``lookahead_steps``-step
+    kinematic prediction stays farthest from the walls.
+    """
+
+    # Chosen by measured occupancy CV (docs/trajgen.md): 0.5 m is the chassis half-length, so the bumper
+    # cannot reach a wall head-on; a 6-step look-ahead keeps the robot off the walls without emptying the border.
+    margin_m: float = 0.5  # distance of the robot centre from a wall that triggers the override (m)
+    lookahead_steps: int = 6  # control steps of constant action used to rank the actions
+    yaw_gain: float = 1.0  # achieved / commanded yaw rate assumed by the prediction
+
+    def __post_init__(self):
+        _positive(self, "lookahead_steps", "yaw_gain")
+        if self.margin_m < 0:
+            raise ConfigError(f"policy.margin_m: expected >= 0 m, got {self.margin_m}")
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Odometry noise and actuation latency (off by default).
+
+    Odometry noise follows the velocity motion model: the reported forward speed and yaw rate get zero-mean
+    Gaussian noise whose standard deviation grows with the true speed and yaw rate, plus a constant floor.
+    Latency delays each steering command by ``latency_steps`` control periods (a FIFO), as a ROS controller fed
+    through a queue would. The clean ground truth is always kept; noisy values go to ``odom_*`` fields.
+    """
+
+    enabled: bool = False
+    lin_vel_rel_std: float = 0.05  # std of forward-speed noise per unit speed (dimensionless)
+    lin_vel_std_mps: float = 0.005  # std floor of forward-speed noise (m/s)
+    ang_vel_rel_std: float = 0.05  # std of yaw-rate noise per unit yaw rate (dimensionless)
+    ang_vel_std_radps: float = 0.01  # std floor of yaw-rate noise (rad/s)
+    latency_steps: int = 0  # control periods between a command and its effect
+
+    def __post_init__(self):
+        for name in ("lin_vel_rel_std", "lin_vel_std_mps", "ang_vel_rel_std", "ang_vel_std_radps", "latency_steps"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"noise.{name}: expected >= 0, got {getattr(self, name)}")
+
+
+Backend = Literal["physics", "kinematic"]
+Format = Literal["parquet", "hdf5"]
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines one episode: arena, robot, physics, policy, noise, control period, length."""
+
+    backend: Backend = "physics"
+    dt_s: float = 0.2  # control period: each action is held this long; the dataset's dt (s)
+    n_steps: int = 100  # T, steps per trajectory
+    start_half_width_m: float = 1.05  # start positions are uniform in the central 2.1 × 2.1 m square
+    arena: ArenaConfig = field(default_factory=ArenaConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+
+    def __post_init__(self):
+        if self.backend not in ("physics", "kinematic"):
+            raise ConfigError(f"backend: expected 'physics' or 'kinematic', got {self.backend!r}")
+        _positive(self, "dt_s", "n_steps", "start_half_width_m")
+        if self.start_half_width_m >= self.arena.half_m - self.robot.half_length_m:
+            raise ConfigError(
+                f"start_half_width_m: expected < {self.arena.half_m - self.robot.half_length_m:.3f} m so the robot "
+                f"starts inside the arena, got {self.start_half_width_m}"
+            )
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return max(1, round(self.dt_s / self.physics.timestep_s))
+
+
+@dataclass(frozen=True)
+class GenerationConfig:
+    """A whole dataset: the episode config plus sharding, split, seed and file format."""
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+    n_shards: int = 100
+    per_shard: int = 100  # trajectories per shard
+    train_fraction: float = 0.7
+    seed: int = 0
+    format: Format = "parquet"
+    dataset_version: str = "1.0.0"
+    coverage_bins: int = 16
+
+    def __post_init__(self):
+        _positive(self, "n_shards", "per_shard", "coverage_bins")
+        if not 0.0 <= self.train_fraction <= 1.0:
+            raise ConfigError(f"train_fraction: expected a value in [0, 1], got {self.train_fraction}")
+        if self.format not in ("parquet", "hdf5"):
+            raise ConfigError(f"format: expected 'parquet' or 'hdf5', got {self.format!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"seed: expected a non-negative integer, got {self.seed!r}")
+
+    @property
+    def n_train_shards(self) -> int:
+        return round(self.n_shards * self.train_fraction)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def content_hash(self) -> str:
+        """sha256 of everything that determines the shards' bytes (not the format-independent version label)."""
+        d = self.to_dict()
+        d.pop("dataset_version")
+        d.pop("coverage_bins")
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+
+def from_dict(cls, data: dict[str, Any] | None, *, path: str = ""):
+    """Build the dataclass ``cls`` from a (nested) mapping; unknown keys raise :class:`ConfigError`."""
+    data = dict(data or {})
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ConfigError(
+            f"unknown config key(s) {', '.join(path + k for k in unknown)}; expected one of: "
+            f"{', '.join(path + k for k in known)}"
+        )
+    kwargs = {}
+    for name, value in data.items():
+        f = known[name]
+        if dataclasses.is_dataclass(f.default_factory if f.default_factory is not dataclasses.MISSING else None):
+            kwargs[name] = from_dict(f.default_factory, value, path=f"{path}{name}.")
+        else:
+            kwargs[name] = value
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:  # wrong type of value for a nested section
+        raise ConfigError(f"invalid config for {path or cls.__name__}: {exc}") from None
+
+
+def replace_path(cfg, dotted: str, value):
+    """Return a copy of ``cfg`` with the field at ``dotted`` (e.g. ``"env.robot.forward_speed_mps"``) replaced."""
+    head, _, rest = dotted.partition(".")
+    if head not in {f.name for f in fields(cfg)}:
+        raise ConfigError(f"unknown config key {dotted!r}")
+    if rest:
+        return dataclasses.replace(cfg, **{head: replace_path(getattr(cfg, head), rest, value)})
+    return dataclasses.replace(cfg, **{head: value})
+
+
+def _positive(obj, *names):
+    for name in names:
+        value = getattr(obj, name)
+        if not value > 0:
+            raise ConfigError(f"{type(obj).__name__}.{name}: expected a positive value, got {value!r}")

@@ -1,0 +1,176 @@
+"""The dataset manifest (written last), coverage statistics, and validation of a finished dataset."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import platform
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+
+from trajgen.config import GenerationConfig, from_dict
+from trajgen.dataset.generate import _write_json_atomic, plan_shards, verified_receipt
+from trajgen.dataset.schema import SCHEMA_VERSION, concrete_shape, field_specs
+from trajgen.dataset.shards import read_shard, sha256_of
+from trajgen.errors import ConfigError, DatasetError
+
+NEAR_WALL_M = 0.5  # the band along the walls whose share of samples the coverage reports (m)
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for pkg in ("trajgen", "pybullet", "numpy", "pyarrow", "h5py", "gymnasium"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def _summary(counts: np.ndarray, near: int, n: int, *, half_m: float) -> dict:
+    mean = counts.mean()
+    return {
+        "bins": int(counts.shape[0]),
+        "reachable_half_width_m": half_m,
+        "n_samples": int(n),
+        "cv": float(counts.std() / mean) if mean > 0 else float("nan"),
+        "min_over_mean": float(counts.min() / mean) if mean > 0 else float("nan"),
+        "max_over_mean": float(counts.max() / mean) if mean > 0 else float("nan"),
+        "near_wall_m": NEAR_WALL_M,
+        "fraction_near_wall": near / n if n else float("nan"),
+    }
+
+
+def _histogram(p: np.ndarray, *, half_m: float, bins: int, arena_half_m: float) -> tuple[np.ndarray, int]:
+    counts, _, _ = np.histogram2d(p[:, 0], p[:, 1], bins=bins, range=[[-half_m, half_m]] * 2)
+    near = int(np.sum(arena_half_m - np.max(np.abs(p), axis=1) < NEAR_WALL_M))
+    return counts, near
+
+
+def occupancy_coverage(positions: np.ndarray, *, half_m: float, bins: int, arena_half_m: float) -> dict:
+    """Uniformity of the occupancy of ``positions`` (…, 2) m over a ``bins × bins`` grid of [−half_m, half_m]².
+
+    Returns the coefficient of variation of the bin counts (``cv`` = std / mean; 0 is perfectly uniform), the
+    extreme counts relative to the mean, and the fraction of samples within ``NEAR_WALL_M`` of a wall of the
+    arena [−arena_half_m, arena_half_m]².
+    """
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    counts, near = _histogram(p, half_m=half_m, bins=bins, arena_half_m=arena_half_m)
+    return _summary(counts, near, len(p), half_m=half_m)
+
+
+def dataset_coverage(out: Path, cfg: GenerationConfig, receipts: list[dict]) -> dict:
+    """Coverage of all shards' ``target_pos``, accumulated one shard at a time (bounded memory)."""
+    env = cfg.env
+    half = env.arena.half_m - env.robot.half_width_m
+    counts = np.zeros((cfg.coverage_bins, cfg.coverage_bins))
+    near = n = 0
+    for r in receipts:
+        pos = read_shard(out / r["path"], ["target_pos"])["target_pos"].reshape(-1, 2).astype(np.float64)
+        c, k = _histogram(pos, half_m=half, bins=cfg.coverage_bins, arena_half_m=env.arena.half_m)
+        counts += c
+        near += k
+        n += len(pos)
+    # counts[i, j]: x bin i, y bin j (numpy.histogram2d's convention)
+    return {**_summary(counts, near, n, half_m=half), "counts_xy": counts.astype(int).tolist()}
+
+
+def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None) -> dict:
+    """Verify every shard, then write the dataset card and, last, ``manifest.json``."""
+    from trajgen.dataset.card import write_card
+
+    out = Path(out)
+    receipts, missing = [], []
+    for spec in plan_shards(cfg):
+        r = verified_receipt(cfg, spec, out)
+        (receipts.append(r) if r else missing.append(spec.path))
+    if missing:
+        raise DatasetError(
+            f"cannot write the manifest: {len(missing)} shard(s) missing or corrupted, e.g. {missing[0]}; "
+            "rerun `trajgen generate` with the same options to make them"
+        )
+    half = cfg.env.arena.half_m
+    splits = {}
+    for r in receipts:
+        s = splits.setdefault(r["split"], {"n_shards": 0, "n_trajectories": 0})
+        s["n_shards"] += 1
+        s["n_trajectories"] += r["n_trajectories"]
+    manifest = {
+        "schema_version": SCHEMA_VERSION,
+        "dataset_version": cfg.dataset_version,
+        "name": name or out.resolve().name,
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "versions": package_versions(),
+        "config": cfg.to_dict(),
+        "config_hash": cfg.content_hash(),
+        "dt": cfg.env.dt_s,
+        "T": cfg.env.n_steps,
+        "seed": cfg.seed,
+        "format": cfg.format,
+        "backend": cfg.env.backend,
+        "arena": {"side_m": cfg.env.arena.side_m, "xmin": -half, "xmax": half, "ymin": -half, "ymax": half},
+        "fields": field_specs(noise=cfg.env.noise.enabled),
+        "splits": splits,
+        "shards": [{k: v for k, v in r.items() if k != "config_hash"} for r in receipts],
+        "coverage": dataset_coverage(out, cfg, receipts),
+    }
+    write_card(out, manifest)
+    _write_json_atomic(out / "manifest.json", manifest)
+    return manifest
+
+
+def load_manifest(out: Path) -> dict:
+    """Read and check ``DIR/manifest.json``."""
+    path = Path(out) / "manifest.json"
+    if not path.exists():
+        raise DatasetError(f"{out} has no manifest.json: not a finished trajgen dataset (rerun `trajgen generate`)")
+    try:
+        m = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{path} is not valid JSON ({exc})") from None
+    if m.get("schema_version") != SCHEMA_VERSION:
+        raise DatasetError(f"{path}: expected schema_version {SCHEMA_VERSION}, got {m.get('schema_version')!r}")
+    return m
+
+
+def config_of(manifest: dict) -> GenerationConfig:
+    try:
+        return from_dict(GenerationConfig, manifest["config"])
+    except (ConfigError, KeyError) as exc:
+        raise DatasetError(f"the manifest's config is not valid: {exc}") from None
+
+
+def validate(out: Path) -> list[str]:
+    """Recompute every checksum and check every shard's schema; return one problem string per bad shard."""
+    out = Path(out)
+    m = load_manifest(out)
+    problems = []
+    specs = m["fields"]
+    for s in m["shards"]:
+        path = out / s["path"]
+        if not path.exists():
+            problems.append(f"{s['path']}: missing")
+            continue
+        if sha256_of(path) != s["sha256"]:
+            problems.append(f"{s['path']}: sha256 mismatch (file changed or corrupted)")
+            continue
+        try:
+            arrays = read_shard(path)
+        except DatasetError as exc:
+            problems.append(f"{s['path']}: unreadable ({exc})")
+            continue
+        for name, spec in specs.items():
+            want = (s["n_trajectories"], *concrete_shape(spec["shape"], m["T"]))
+            if name not in arrays:
+                problems.append(f"{s['path']}: field {name} missing")
+            elif arrays[name].shape != want or arrays[name].dtype != np.dtype(spec["dtype"]):
+                problems.append(
+                    f"{s['path']}: field {name} expected {spec['dtype']}{list(want)}, "
+                    f"got {arrays[name].dtype}{list(arrays[name].shape)}"
+                )
+        ids = arrays.get("traj_id")
+        if ids is not None and (ids[0] != s["traj_id_first"] or ids[-1] != s["traj_id_last"]):
+            problems.append(f"{s['path']}: traj_id range differs from the manifest")
+    return problems

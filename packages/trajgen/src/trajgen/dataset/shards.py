@@ -1,0 +1,115 @@
+"""Write and read one shard (Parquet or HDF5), atomically and with a checksum."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from trajgen.errors import DatasetError
+
+EXTENSIONS = {"parquet": "parquet", "hdf5": "h5"}
+ROWS_PER_GROUP = 1000  # row group (Parquet) and chunk (HDF5) length, in trajectories
+
+
+def shard_name(split: str, index: int, count: int, fmt: str) -> str:
+    """``{split}-{index:05d}-of-{count:05d}.{ext}``, e.g. ``train-00000-of-00070.parquet``."""
+    return f"{split}-{index:05d}-of-{count:05d}.{EXTENSIONS[fmt]}"
+
+
+def sha256_of(path: Path, *, chunk: int = 1 << 20) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def atomic_path(path: Path) -> Path:
+    """A temporary sibling of ``path``: a crash leaves this name, never a half file under the real one."""
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def _to_arrow(a: np.ndarray) -> pa.Array:
+    """An (n, *shape) array as a column of nested fixed-size lists (a scalar field stays a plain column)."""
+    flat = pa.array(np.ascontiguousarray(a).reshape(-1))
+    for size in reversed(a.shape[1:]):
+        flat = pa.FixedSizeListArray.from_arrays(flat, size)
+    return flat
+
+
+def _from_arrow(col: pa.ChunkedArray, n: int, inner: tuple[int, ...]) -> np.ndarray:
+    arr = col.combine_chunks()
+    for _ in inner:
+        arr = arr.flatten()
+    return arr.to_numpy(zero_copy_only=False).reshape((n, *inner))
+
+
+def write_shard(path: Path, arrays: dict[str, np.ndarray], fmt: str, metadata: dict[str, str]) -> tuple[str, int]:
+    """Write ``arrays`` (field → (n, …) array) to ``path`` atomically; return (sha256, bytes)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = atomic_path(path)
+    try:
+        if fmt == "parquet":
+            table = pa.table({k: _to_arrow(v) for k, v in arrays.items()})
+            table = table.replace_schema_metadata({f"trajgen.{k}": str(v) for k, v in metadata.items()})
+            pq.write_table(table, tmp, compression="zstd", row_group_size=ROWS_PER_GROUP)
+        elif fmt == "hdf5":
+            n = len(next(iter(arrays.values())))
+            with h5py.File(tmp, "w", track_order=True) as f:
+                for k, v in metadata.items():
+                    f.attrs[k] = v
+                for k, v in arrays.items():
+                    # track_times=False: HDF5 otherwise stamps each dataset, and the same seed must give the same bytes
+                    f.create_dataset(
+                        k,
+                        data=v,
+                        chunks=(min(n, ROWS_PER_GROUP), *v.shape[1:]),
+                        compression="gzip",
+                        compression_opts=1,
+                        shuffle=True,
+                        track_times=False,
+                    )
+        else:
+            raise DatasetError(f"format: expected 'parquet' or 'hdf5', got {fmt!r}")
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        digest = sha256_of(tmp)
+        size = tmp.stat().st_size
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return digest, size
+
+
+def read_shard(path: Path, fields: list[str] | None = None) -> dict[str, np.ndarray]:
+    """Read a shard written by :func:`write_shard` into field → (n, …) numpy arrays."""
+    path = Path(path)
+    if not path.exists():
+        raise DatasetError(f"shard {path} does not exist")
+    try:
+        if path.suffix == ".parquet":
+            table = pq.read_table(path, columns=fields)
+            out = {}
+            for name in table.column_names:
+                col = table[name]
+                inner = []
+                t = col.type
+                while pa.types.is_fixed_size_list(t):
+                    inner.append(t.list_size)
+                    t = t.value_type
+                out[name] = _from_arrow(col, len(table), tuple(inner))
+            return out
+        if path.suffix == ".h5":
+            with h5py.File(path, "r") as f:
+                return {k: f[k][()] for k in (fields or list(f.keys()))}
+    except (OSError, pa.ArrowException, KeyError) as exc:
+        raise DatasetError(f"cannot read shard {path}: {exc}") from None
+    raise DatasetError(f"shard {path}: expected a .parquet or .h5 file")

@@ -1,0 +1,184 @@
+"""``trajgen/HuskySquare-v0``: a Clearpath Husky in a walled square, as a Gymnasium environment."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from trajgen.config import N_ACTIONS, EnvConfig, action_to_cmd_ang, from_dict
+from trajgen.recorder import draw_start, heading32, make_backend, step_velocities
+
+
+class HuskySquareEnv(gym.Env):
+    """A Husky driving at constant forward speed, steered by 7 discrete yaw-rate commands.
+
+    ## Description
+    A pybullet simulation (``backend="physics"``, default) or a kinematic unicycle (``backend="kinematic"``) of
+    the Clearpath Husky UGV inside a walled square of side ``arena.side_m`` (6.4 m) centred on the origin. The
+    robot always drives forward at ``robot.forward_speed_mps``; each action sets its yaw-rate command for one
+    control period ``dt_s``.
+
+    ## Action space
+    ``Discrete(7)``: action k commands an angular velocity of −2.25 + 0.75·k rad/s (k = 3 drives straight).
+
+    ## Observation space
+    A ``Dict`` of ground-truth odometry after the step (the ``ground_truth/state`` topic of a ROS setup):
+
+    | key | shape | unit | meaning |
+    |---|---|---|---|
+    | ``position`` | (2,) | m | x, y of the base in the world frame |
+    | ``heading`` | (1,) | rad | yaw counter-clockwise from +x, in [−π, π) |
+    | ``lin_vel`` | (1,) | m/s | mean egocentric forward speed over the last step |
+    | ``yaw_rate`` | (1,) | rad/s | mean yaw rate over the last step |
+
+    With ``noise.enabled`` the same four keys with an ``odom_`` prefix carry the noisy odometry.
+    After ``reset`` the velocities are zero.
+
+    ## Rewards and episode end
+    The reward is always 0 (this environment generates data; it is not a task). Episodes never terminate;
+    the registered id truncates them after ``n_steps`` (100) steps.
+
+    ## Starting state
+    Uniform position in the central ``2·start_half_width_m`` square (2.1 × 2.1 m), uniform heading.
+
+    ## Arguments
+    ``config`` (an :class:`~trajgen.config.EnvConfig` or a nested dict; unknown keys are errors),
+    ``render_mode`` (``"human"`` opens pybullet's GUI, ``"rgb_array"`` renders a top-down image), and keyword
+    overrides of the top-level ``EnvConfig`` fields (e.g. ``backend="kinematic"``, ``dt_s=0.1``).
+
+    ## Version history
+    - v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 5}
+
+    def __init__(self, config: EnvConfig | dict | None = None, render_mode: str | None = None, **overrides: Any):
+        if isinstance(config, dict) or config is None:
+            config = from_dict(EnvConfig, config)
+        if overrides:
+            config = dataclasses.replace(config, **overrides)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1 / config.dt_s))}
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        half = np.float32(config.arena.half_m)
+        pi = np.float32(np.pi)
+        # A mean yaw rate is a wrapped heading change over dt, so it is bounded by π/dt; forward speed by 10 m/s,
+        # ten times the Husky's top speed, which leaves room for collision transients.
+        odometry = {
+            "position": spaces.Box(-half, half, shape=(2,), dtype=np.float32),
+            "heading": spaces.Box(-pi, pi, shape=(1,), dtype=np.float32),
+            "lin_vel": spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32),
+            "yaw_rate": spaces.Box(-pi / config.dt_s, pi / config.dt_s, shape=(1,), dtype=np.float32),
+        }
+        if config.noise.enabled:
+            # Dead-reckoned odometry drifts without bound in principle; 100 arena sides is a safe box.
+            drift = np.float32(100 * config.arena.side_m)
+            noisy = {
+                "odom_position": spaces.Box(-drift, drift, shape=(2,), dtype=np.float32),
+                "odom_heading": spaces.Box(-pi, pi, shape=(1,), dtype=np.float32),
+                "odom_lin_vel": spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32),
+                "odom_yaw_rate": spaces.Box(-np.float32(1e3), np.float32(1e3), shape=(1,), dtype=np.float32),
+            }
+            odometry.update(noisy)
+        self.observation_space = spaces.Dict(odometry)
+        self._backend = None
+        self._pos = np.zeros((2, 2))  # previous and current position
+        self._hd = np.zeros(2)
+        self._odom = None
+
+    def _ensure_backend(self):
+        if self._backend is None:
+            gui = self.render_mode == "human" and self.config.backend == "physics"
+            if gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+                # pybullet's GUI ends the whole process when there is no X server; degrade instead.
+                gym.logger.warn("render_mode='human' needs a display (DISPLAY is unset); running headless instead")
+                gui = False
+            self._backend = make_backend(self.config, 1, gui=gui)
+        return self._backend
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start a new episode; ``options`` may give ``position`` (2,) m and ``heading`` rad explicitly."""
+        super().reset(seed=seed)
+        options = options or {}
+        pos, hd = draw_start(self.np_random, 1, self.config)
+        if "position" in options:
+            pos = np.asarray(options["position"], dtype=np.float64).reshape(1, 2)
+        if "heading" in options:
+            hd = np.asarray(options["heading"], dtype=np.float64).reshape(1)
+        backend = self._ensure_backend()
+        backend.reset(pos, hd)
+        p, h = backend.poses()
+        self._pos = np.repeat(p, 2, axis=0)
+        self._hd = np.repeat(h, 2)
+        self._odom = (p[0].copy(), float(h[0])) if self.config.noise.enabled else None
+        self._latency = [3] * self.config.noise.latency_steps
+        return self._observation(0.0, 0.0, advance_odometry=False), {"cmd_ang": 0.0}
+
+    def step(self, action):
+        if not self.action_space.contains(action):
+            raise ValueError(f"action: expected an integer in [0, {N_ACTIONS - 1}], got {action!r}")
+        backend = self._ensure_backend()
+        self._latency.append(int(action))
+        applied = self._latency.pop(0)
+        backend.step(self.config.robot.forward_speed_mps, np.array([action_to_cmd_ang(applied)]))
+        p, h = backend.poses()
+        self._pos = np.stack([self._pos[1], p[0]])
+        self._hd = np.array([self._hd[1], h[0]])
+        lin_vel, ang_vel = step_velocities(self._pos, self._hd, self.config.dt_s)
+        info = {"cmd_ang": float(action_to_cmd_ang(int(action))), "applied_cmd_ang": float(action_to_cmd_ang(applied))}
+        if hasattr(backend, "husky"):
+            info["wall_contacts"] = backend.husky.wall_contacts()
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(float(lin_vel[0]), float(ang_vel[0])), 0.0, False, False, info
+
+    def _observation(self, lin_vel: float, yaw_rate: float, *, advance_odometry: bool = True) -> dict:
+        obs = {
+            "position": self._pos[1].astype(np.float32),
+            "heading": np.array([heading32(self._hd[1])], dtype=np.float32),
+            "lin_vel": np.array([lin_vel], dtype=np.float32),
+            "yaw_rate": np.array([yaw_rate], dtype=np.float32),
+        }
+        if self._odom is not None:
+            pos, hd = self._odom
+            v = w = 0.0
+            if advance_odometry:
+                nc, dt = self.config.noise, self.config.dt_s
+                z = self.np_random.standard_normal(2)
+                v = lin_vel + z[0] * (nc.lin_vel_rel_std * abs(lin_vel) + nc.lin_vel_std_mps)
+                w = yaw_rate + z[1] * (nc.ang_vel_rel_std * abs(yaw_rate) + nc.ang_vel_std_radps)
+                mid = hd + w * dt / 2
+                pos = pos + v * dt * np.array([np.cos(mid), np.sin(mid)])
+                hd = hd + w * dt
+                self._odom = (pos, hd)
+            obs.update(
+                odom_position=pos.astype(np.float32),
+                odom_heading=np.array([heading32(hd)], dtype=np.float32),
+                odom_lin_vel=np.array([v], dtype=np.float32),
+                odom_yaw_rate=np.array([w], dtype=np.float32),
+            )
+        return obs
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            backend = self._ensure_backend()
+            if hasattr(backend, "husky"):
+                return backend.husky.render_top_down()
+            from trajgen.plots import top_down_image
+
+            return top_down_image(self.config, self._pos[1], self._hd[1])
+        return None
+
+    def close(self):
+        if self._backend is not None:
+            self._backend.close()
+            self._backend = None
+

@@ -1,0 +1,61 @@
+"""The ``kinematic`` backend: a vectorised unicycle with no physics, for fast ablations.
+
+Each control step turns the robot at exactly the commanded yaw rate and moves it along the chord of the arc at
+the commanded forward speed. Walls are hard limits on the robot centre: a step that would leave the reachable
+square is clipped to it (there is no bounce, slip, inertia or actuator lag; that is the point of the ablation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from trajgen.config import EnvConfig
+
+
+def wrap_angle(a):
+    """Wrap angle(s) ``a`` (rad) to [−π, π)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+class KinematicHusky:
+    """``n`` independent unicycles in the arena, stepped together.
+
+    Parameters
+    ----------
+    config : EnvConfig
+        Arena, robot (speed, half-width) and control period.
+    n : int
+        Number of robots stepped at once.
+    """
+
+    def __init__(self, config: EnvConfig, n: int = 1):
+        self.config = config
+        self.n = n
+        # The centre of a robot sliding along a wall stays half a body width away from it.
+        self.limit_m = config.arena.half_m - config.robot.half_width_m
+        self.pos = np.zeros((n, 2))
+        self.hd = np.zeros(n)
+
+    def reset(self, pos: np.ndarray, hd: np.ndarray) -> None:
+        """Place the robots at ``pos`` (n, 2) m with headings ``hd`` (n,) rad."""
+        self.pos = np.array(pos, dtype=np.float64).reshape(self.n, 2)
+        self.hd = np.array(hd, dtype=np.float64).reshape(self.n)
+
+    def step(self, v_cmd: float, omega_cmd: np.ndarray) -> None:
+        """Advance one control period with forward speed ``v_cmd`` (m/s) and yaw rates ``omega_cmd`` (n,) rad/s."""
+        dt = self.config.dt_s
+        turn = np.asarray(omega_cmd, dtype=np.float64) * dt
+        # Exact arc: chord length 2·(v/ω)·sin(ω·dt/2), along the mid-step heading; np.sinc handles ω = 0.
+        chord = v_cmd * dt * np.sinc(turn / (2 * np.pi))
+        mid = self.hd + turn / 2
+        self.pos[:, 0] += chord * np.cos(mid)
+        self.pos[:, 1] += chord * np.sin(mid)
+        np.clip(self.pos, -self.limit_m, self.limit_m, out=self.pos)
+        self.hd = wrap_angle(self.hd + turn)
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Current positions (n, 2) m and headings (n,) rad."""
+        return self.pos.copy(), self.hd.copy()
+
+    def close(self) -> None:
+        pass

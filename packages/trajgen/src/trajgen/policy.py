@@ -1,0 +1,92 @@
+"""The motion policy: uniformly random steering with a minimal, last-moment wall override.
+
+Random steering keeps the interior an unbiased walk. The override acts only when the next step would enter a
+band of width ``margin_m`` along the walls, and then picks the action whose short kinematic look-ahead stays
+farthest from the walls. Avoiding walls earlier (repulsion, long look-ahead) or slowing near them biases the
+occupancy; measured coverage figures are in docs/trajgen.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from trajgen.config import N_ACTIONS, ArenaConfig, PolicyConfig, action_to_cmd_ang
+
+_ACTIONS = np.arange(N_ACTIONS)
+_CMDS = action_to_cmd_ang(_ACTIONS)  # (7,) rad/s
+
+
+def wall_distance(x, y, half_m: float):
+    """Distance (m) from the point(s) (``x``, ``y``) to the nearest wall of the square [−half_m, half_m]²."""
+    return half_m - np.maximum(np.abs(x), np.abs(y))
+
+
+class WallAvoidingRandomPolicy:
+    """Uniform random choice among the 7 steering actions, overridden near walls.
+
+    Parameters
+    ----------
+    config : PolicyConfig
+        Override margin (m), look-ahead length (steps) and the yaw gain assumed by the prediction.
+    arena : ArenaConfig
+        The square the robot drives in.
+    speed_mps : float
+        Forward speed used by the prediction (m/s).
+    dt_s : float
+        Control period (s).
+
+    Notes
+    -----
+    The policy is a pure function of the state and of the proposals it is given: the random draws are made by
+    the caller (:meth:`propose`), one row per trajectory, so that every backend consumes identical randomness
+    for the same seed. Vectorised over any number of robots.
+    """
+
+    def __init__(
+        self,
+        config: PolicyConfig,
+        arena: ArenaConfig,
+        *,
+        speed_mps: float,
+        dt_s: float,
+    ):
+        self.config = config
+        self.arena = arena
+        self.speed_mps = speed_mps
+        self.dt_s = dt_s
+
+    @staticmethod
+    def propose(rng: np.random.Generator, n: int, n_steps: int) -> np.ndarray:
+        """Uniform proposals (n, n_steps) int8 in {0 … 6}, drawn from ``rng``."""
+        return rng.integers(0, N_ACTIONS, size=(n, n_steps), dtype=np.int8)
+
+    def _predict(self, pos: np.ndarray, hd: np.ndarray, omega: np.ndarray, steps: int) -> np.ndarray:
+        """Min wall distance over ``steps`` steps of the unicycle model; broadcast over omega's extra axis."""
+        step = self.speed_mps * self.dt_s
+        turn = omega * self.dt_s * self.config.yaw_gain
+        x, y = pos[..., 0], pos[..., 1]
+        best = np.full(np.broadcast(x, turn).shape, np.inf)
+        h = hd
+        for _ in range(steps):
+            mid = h + turn / 2
+            x = x + step * np.cos(mid)
+            y = y + step * np.sin(mid)
+            h = h + turn
+            best = np.minimum(best, wall_distance(x, y, self.arena.half_m))
+        return best
+
+    def __call__(self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray) -> np.ndarray:
+        """Actions (n,) int8 for robots at ``pos`` (n, 2) m with heading ``hd`` (n,) rad, given proposals (n,)."""
+        proposal = np.asarray(proposal, dtype=np.int8)
+        next_d = self._predict(pos, hd, _CMDS[proposal], 1)
+        danger = next_d < self.config.margin_m
+        if not danger.any():
+            return proposal
+        idx = np.flatnonzero(danger)
+        # (k, 7): clearance of every action for the robots in danger
+        clearance = self._predict(
+            pos[idx, None, :].repeat(N_ACTIONS, axis=1), hd[idx, None], _CMDS[None, :], self.config.lookahead_steps
+        )
+        out = proposal.copy()
+        out[idx] = np.argmax(clearance, axis=1).astype(np.int8)
+        return out

@@ -1,0 +1,197 @@
+"""Drive a backend with the policy and record trajectories in the dataset's field layout.
+
+The same code records the physics and the kinematic backends, so both give the same fields, dtypes and
+conventions (datasets/FORMAT.md). All randomness of a batch of episodes is drawn up front by
+:func:`draw_episodes` from one generator, so the two backends consume identical draws for the same seed.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from trajgen.config import EnvConfig, action_to_cmd_ang
+from trajgen.kinematic import wrap_angle
+from trajgen.policy import WallAvoidingRandomPolicy
+
+_STRAIGHT = 3  # the action with zero angular velocity, applied while a latency queue fills
+
+
+@dataclass(frozen=True)
+class EpisodeDraws:
+    """The random inputs of ``n`` episodes.
+
+    Attributes
+    ----------
+    start_pos : (n, 2) float64, metres
+    start_hd : (n,) float64, radians in [−π, π)
+    proposals : (n, T) int8, the policy's uniform action proposals
+    noise : (n, T, 2) float64 standard normals for odometry noise (forward speed, yaw rate), or None
+    """
+
+    start_pos: np.ndarray
+    start_hd: np.ndarray
+    proposals: np.ndarray
+    noise: np.ndarray | None
+
+    def __getitem__(self, sl: slice) -> EpisodeDraws:
+        return EpisodeDraws(
+            self.start_pos[sl], self.start_hd[sl], self.proposals[sl], None if self.noise is None else self.noise[sl]
+        )
+
+
+def draw_start(rng: np.random.Generator, n: int, config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Uniform start positions (n, 2) in the central square and uniform headings (n,) in [−π, π)."""
+    w = config.start_half_width_m
+    return rng.uniform(-w, w, size=(n, 2)), rng.uniform(-np.pi, np.pi, size=n)
+
+
+def draw_episodes(rng: np.random.Generator, n: int, config: EnvConfig) -> EpisodeDraws:
+    """Draw the start poses, action proposals and (if enabled) noise of ``n`` episodes from ``rng``."""
+    pos, hd = draw_start(rng, n, config)
+    proposals = WallAvoidingRandomPolicy.propose(rng, n, config.n_steps)
+    noise = rng.standard_normal((n, config.n_steps, 2)) if config.noise.enabled else None
+    return EpisodeDraws(pos, hd, proposals, noise)
+
+
+def make_policy(config: EnvConfig) -> WallAvoidingRandomPolicy:
+    return WallAvoidingRandomPolicy(
+        config.policy,
+        config.arena,
+        speed_mps=config.robot.forward_speed_mps,
+        dt_s=config.dt_s,
+    )
+
+
+def record(backend, draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.ndarray]:
+    """Run ``len(draws.start_pos)`` episodes in lockstep on ``backend`` and return their fields.
+
+    ``backend`` has ``reset(pos (n, 2), hd (n,))``, ``step(v, omega (n,))`` and ``poses() -> (pos, hd)``.
+    """
+    n, T = draws.proposals.shape
+    policy = make_policy(config)
+    pos = np.empty((n, T + 1, 2))
+    hd = np.empty((n, T + 1))
+    actions = np.empty((n, T), dtype=np.int8)
+    applied = np.empty((n, T), dtype=np.int8)
+    backend.reset(draws.start_pos, draws.start_hd)
+    pos[:, 0], hd[:, 0] = backend.poses()
+    queue = deque([np.full(n, _STRAIGHT, dtype=np.int8)] * config.noise.latency_steps)
+    for t in range(T):
+        a = policy(pos[:, t], hd[:, t], draws.proposals[:, t])
+        actions[:, t] = a
+        queue.append(a)
+        applied[:, t] = queue.popleft()
+        backend.step(config.robot.forward_speed_mps, action_to_cmd_ang(applied[:, t]))
+        pos[:, t + 1], hd[:, t + 1] = backend.poses()
+    return trajectory_fields(pos, hd, actions, config, applied=applied, noise=draws.noise)
+
+
+def step_velocities(pos: np.ndarray, hd: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean forward speed and yaw rate of each step from consecutive poses.
+
+    Parameters
+    ----------
+    pos : (..., T+1, 2) float, metres
+    hd : (..., T+1) float, radians
+    dt : float, seconds
+
+    Returns
+    -------
+    lin_vel : (..., T) float, m/s, signed by the displacement's projection on the step's mean heading
+    ang_vel : (..., T) float, rad/s, the wrapped heading change over dt
+    """
+    dpos = np.diff(pos, axis=-2)
+    dhd = wrap_angle(np.diff(hd, axis=-1))
+    mid = hd[..., :-1] + dhd / 2
+    along = dpos[..., 0] * np.cos(mid) + dpos[..., 1] * np.sin(mid)
+    sign = np.where(along < 0, -1.0, 1.0)
+    return sign * np.hypot(dpos[..., 0], dpos[..., 1]) / dt, dhd / dt
+
+
+def ego_velocity(lin_vel: np.ndarray, ang_vel: np.ndarray, dt: float) -> np.ndarray:
+    """The network input (..., T, 3): [lin_vel, sin(ang_vel·dt), cos(ang_vel·dt)]."""
+    return np.stack([lin_vel, np.sin(ang_vel * dt), np.cos(ang_vel * dt)], axis=-1)
+
+
+def heading32(a: np.ndarray) -> np.ndarray:
+    """Wrap to [−π, π) and cast to float32 without rounding up to +π."""
+    out = np.asarray(wrap_angle(a), dtype=np.float32)
+    return np.where(out >= np.float32(np.pi), -np.float32(np.pi), out)
+
+
+def trajectory_fields(pos, hd, actions, config: EnvConfig, *, applied=None, noise=None) -> dict[str, np.ndarray]:
+    """Dataset fields (datasets/FORMAT.md) from poses (n, T+1, 2) and (n, T+1) and actions (n, T)."""
+    dt = config.dt_s
+    lin_vel, ang_vel = step_velocities(pos, hd, dt)
+    out = {
+        "init_pos": pos[:, 0].astype(np.float32),
+        "init_hd": heading32(hd[:, 0]),
+        "target_pos": pos[:, 1:].astype(np.float32),
+        "target_hd": heading32(hd[:, 1:]),
+        "lin_vel": lin_vel.astype(np.float32),
+        "ang_vel": ang_vel.astype(np.float32),
+        "ego_vel": ego_velocity(lin_vel, ang_vel, dt).astype(np.float32),
+        "action": actions.astype(np.int8),
+        "cmd_ang": action_to_cmd_ang(actions).astype(np.float32),
+    }
+    if config.noise.enabled:
+        out.update(odometry(pos[:, 0], hd[:, 0], lin_vel, ang_vel, noise, config))
+        out["applied_cmd_ang"] = action_to_cmd_ang(applied).astype(np.float32)
+    return out
+
+
+def odometry(init_pos, init_hd, lin_vel, ang_vel, z, config: EnvConfig) -> dict[str, np.ndarray]:
+    """Noisy odometry: velocity-model noise on (v, ω), dead-reckoned from the true start pose.
+
+    ``z`` (n, T, 2) are standard normals; the noise std is ``rel·|true value| + floor`` for each channel.
+    """
+    nc, dt = config.noise, config.dt_s
+    v = lin_vel + z[..., 0] * (nc.lin_vel_rel_std * np.abs(lin_vel) + nc.lin_vel_std_mps)
+    w = ang_vel + z[..., 1] * (nc.ang_vel_rel_std * np.abs(ang_vel) + nc.ang_vel_std_radps)
+    hd = init_hd[:, None] + np.cumsum(w * dt, axis=1)
+    mid = hd - w * dt / 2
+    pos = init_pos[:, None, :] + np.cumsum(np.stack([np.cos(mid), np.sin(mid)], axis=-1) * (v * dt)[..., None], axis=1)
+    return {
+        "odom_pos": pos.astype(np.float32),
+        "odom_hd": heading32(hd),
+        "odom_lin_vel": v.astype(np.float32),
+        "odom_ang_vel": w.astype(np.float32),
+        "odom_ego_vel": ego_velocity(v, w, dt).astype(np.float32),
+    }
+
+
+class PhysicsBatch:
+    """Adapts a one-robot :class:`~trajgen.physics.PhysicsHusky` to the batch backend interface (n = 1)."""
+
+    def __init__(self, husky):
+        self.husky = husky
+
+    def reset(self, pos, hd):
+        pos = np.asarray(pos).reshape(-1, 2)
+        if len(pos) != 1:
+            raise ValueError(f"the physics backend steps one robot at a time; got {len(pos)} start poses")
+        self.husky.reset(float(pos[0, 0]), float(pos[0, 1]), float(np.asarray(hd).reshape(-1)[0]))
+
+    def step(self, v, omega):
+        self.husky.step(v, float(np.asarray(omega).reshape(-1)[0]))
+
+    def poses(self):
+        x, y, yaw = self.husky.pose()
+        return np.array([[x, y]]), np.array([yaw])
+
+    def close(self):
+        self.husky.close()
+
+
+def make_backend(config: EnvConfig, n: int = 1, *, gui: bool = False):
+    """A batch backend for ``config.backend``: ``KinematicHusky(n)`` or a one-robot physics world."""
+    if config.backend == "kinematic":
+        from trajgen.kinematic import KinematicHusky
+
+        return KinematicHusky(config, n)
+    from trajgen.physics import PhysicsHusky
+
+    return PhysicsBatch(PhysicsHusky(config, gui=gui))
