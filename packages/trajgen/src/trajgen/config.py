@@ -222,13 +222,19 @@ def from_dict(cls, data: dict[str, Any] | None, *, path: str = ""):
         raise ConfigError(f"invalid config for {path or cls.__name__}: {exc}") from None
 
 
-def replace_path(cfg, dotted: str, value):
+def replace_path(cfg, dotted: str, value, *, _prefix: str = ""):
     """Return a copy of ``cfg`` with the field at ``dotted`` (e.g. ``"env.robot.forward_speed_mps"``) replaced."""
     head, _, rest = dotted.partition(".")
-    if head not in {f.name for f in fields(cfg)}:
-        raise ConfigError(f"unknown config key {dotted!r}")
+    names = [f.name for f in fields(cfg)]
+    if head not in names:
+        raise ConfigError(
+            f"unknown config key {_prefix + dotted!r}; expected one of: {', '.join(_prefix + n for n in names)}"
+        )
     if rest:
-        return dataclasses.replace(cfg, **{head: replace_path(getattr(cfg, head), rest, value)})
+        sub = getattr(cfg, head)
+        if not dataclasses.is_dataclass(sub):
+            raise ConfigError(f"config key {_prefix + head!r} is a value, not a section")
+        return dataclasses.replace(cfg, **{head: replace_path(sub, rest, value, _prefix=f"{_prefix}{head}.")})
     return dataclasses.replace(cfg, **{head: value})
 
 

@@ -51,10 +51,10 @@ class KinematicHusky:
         self.pos[:, 0] += chord * np.cos(mid)
         self.pos[:, 1] += chord * np.sin(mid)
         np.clip(self.pos, -self.limit_m, self.limit_m, out=self.pos)
-        self.hd = wrap_angle(self.hd + turn)
+        self.hd = self.hd + turn  # left unwrapped: wrapping every step costs more than the whole update
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
-        """Current positions (n, 2) m and headings (n,) rad."""
+        """Current positions (n, 2) m and headings (n,) rad (not wrapped; add 2πk freely)."""
         return self.pos.copy(), self.hd.copy()
 
     def close(self) -> None:

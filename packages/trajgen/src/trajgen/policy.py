@@ -54,39 +54,42 @@ class WallAvoidingRandomPolicy:
         self.arena = arena
         self.speed_mps = speed_mps
         self.dt_s = dt_s
+        self._offset_cache: dict[int, np.ndarray] = {}
 
     @staticmethod
     def propose(rng: np.random.Generator, n: int, n_steps: int) -> np.ndarray:
         """Uniform proposals (n, n_steps) int8 in {0 … 6}, drawn from ``rng``."""
         return rng.integers(0, N_ACTIONS, size=(n, n_steps), dtype=np.int8)
 
-    def _predict(self, pos: np.ndarray, hd: np.ndarray, omega: np.ndarray, steps: int) -> np.ndarray:
-        """Min wall distance over ``steps`` steps of the unicycle model; broadcast over omega's extra axis."""
-        step = self.speed_mps * self.dt_s
-        turn = omega * self.dt_s * self.config.yaw_gain
-        x, y = pos[..., 0], pos[..., 1]
-        best = np.full(np.broadcast(x, turn).shape, np.inf)
-        h = hd
-        for _ in range(steps):
-            mid = h + turn / 2
-            x = x + step * np.cos(mid)
-            y = y + step * np.sin(mid)
-            h = h + turn
-            best = np.minimum(best, wall_distance(x, y, self.arena.half_m))
-        return best
+    def _offsets(self, steps: int) -> np.ndarray:
+        """Displacements (7, steps) complex, metres, after 1 … ``steps`` steps of each action, heading 0.
+
+        Holding action a for j steps from heading h moves the robot by e^{ih}·D[a, j−1] (arc chords at the
+        mid-step headings), so the look-ahead needs no trigonometry per robot.
+        """
+        if steps not in self._offset_cache:
+            turn = _CMDS * self.dt_s * self.config.yaw_gain  # (7,) rad per step
+            i = np.arange(steps)
+            chord = self.speed_mps * self.dt_s * np.sinc(turn / (2 * np.pi))  # exact arc chord, as the kinematic model
+            chords = chord[:, None] * np.exp(1j * (i[None, :] + 0.5) * turn[:, None])
+            self._offset_cache[steps] = np.cumsum(chords, axis=1)
+        return self._offset_cache[steps]
+
+    def _clearance(self, pos: np.ndarray, heading: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """Min wall distance (…) over the predicted positions pos + e^{ih}·offsets (…, steps)."""
+        z = (pos[..., 0] + 1j * pos[..., 1])[..., None] + np.exp(1j * heading)[..., None] * offsets
+        return wall_distance(z.real, z.imag, self.arena.half_m).min(axis=-1)
 
     def __call__(self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray) -> np.ndarray:
         """Actions (n,) int8 for robots at ``pos`` (n, 2) m with heading ``hd`` (n,) rad, given proposals (n,)."""
         proposal = np.asarray(proposal, dtype=np.int8)
-        next_d = self._predict(pos, hd, _CMDS[proposal], 1)
-        danger = next_d < self.config.margin_m
+        nxt = (pos[:, 0] + 1j * pos[:, 1]) + np.exp(1j * hd) * self._offsets(1)[proposal, 0]
+        danger = wall_distance(nxt.real, nxt.imag, self.arena.half_m) < self.config.margin_m
         if not danger.any():
             return proposal
         idx = np.flatnonzero(danger)
         # (k, 7): clearance of every action for the robots in danger
-        clearance = self._predict(
-            pos[idx, None, :].repeat(N_ACTIONS, axis=1), hd[idx, None], _CMDS[None, :], self.config.lookahead_steps
-        )
+        clearance = self._clearance(pos[idx, None, :], hd[idx, None], self._offsets(self.config.lookahead_steps)[None])
         out = proposal.copy()
         out[idx] = np.argmax(clearance, axis=1).astype(np.int8)
         return out
