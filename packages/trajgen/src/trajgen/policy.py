@@ -78,7 +78,10 @@ class WallAvoidingRandomPolicy:
     def _clearance(self, pos: np.ndarray, heading: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         """Min wall distance (…) over the predicted positions pos + e^{ih}·offsets (…, steps)."""
         z = (pos[..., 0] + 1j * pos[..., 1])[..., None] + np.exp(1j * heading)[..., None] * offsets
-        return wall_distance(z.real, z.imag, self.arena.half_m).min(axis=-1)
+        d = wall_distance(z.real, z.imag, self.arena.half_m)
+        # The worst point of the look-ahead decides; where it ties (a corner, a wall dead ahead), prefer the
+        # action that ends farther out, which is what gets a robot out of a corner.
+        return d.min(axis=-1) + 0.25 * d[..., -1]
 
     def __call__(self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray) -> np.ndarray:
         """Actions (n,) int8 for robots at ``pos`` (n, 2) m with heading ``hd`` (n,) rad, given proposals (n,)."""
