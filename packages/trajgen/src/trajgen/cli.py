@@ -7,7 +7,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from typer.exceptions import TyperException
@@ -106,41 +106,41 @@ def _stderr_console():
 @app.command()
 def generate(
     out: Annotated[Path, typer.Option("--out", "-o", help="Dataset folder to create (or resume).")],
-    format: Annotated[Optional[str], typer.Option(help="Shard format: parquet or hdf5 [default: parquet].")] = None,
-    shards: Annotated[Optional[int], typer.Option(help="Number of shards, train and eval together [default: 100].")] = None,
+    format: Annotated[str | None, typer.Option(help="Shard format: parquet or hdf5 [default: parquet].")] = None,
+    shards: Annotated[int | None, typer.Option(help="Number of shards, train and eval together [default: 100].")] = None,
     train_fraction: Annotated[
-        Optional[float], typer.Option(help="Fraction of the shards in the train split [default: 0.7].")
+        float | None, typer.Option(help="Fraction of the shards in the train split [default: 0.7].")
     ] = None,
-    per_shard: Annotated[Optional[int], typer.Option(help="Trajectories per shard [default: 100].")] = None,
-    seed: Annotated[Optional[int], typer.Option(help="Dataset seed; shard i uses SeedSequence(seed, spawn_key=(i,)) [default: 0].")] = None,
+    per_shard: Annotated[int | None, typer.Option(help="Trajectories per shard [default: 100].")] = None,
+    seed: Annotated[int | None, typer.Option(help="Dataset seed; shard i uses SeedSequence(seed, spawn_key=(i,)) [default: 0].")] = None,
     backend: Annotated[
-        Optional[str], typer.Option(help="physics (pybullet Husky) or kinematic (numpy unicycle) [default: physics].")
+        str | None, typer.Option(help="physics (pybullet Husky) or kinematic (numpy unicycle) [default: physics].")
     ] = None,
     workers: Annotated[int, typer.Option(help="Parallel worker processes, one pybullet client each.")] = 1,
     shard_range: Annotated[
-        Optional[str],
+        str | None,
         typer.Option(help="Only make global shards A..B-1 (A:B), e.g. one cluster array task; then run `trajgen manifest`."),
     ] = None,
-    steps: Annotated[Optional[int], typer.Option(help="Steps per trajectory T [default: 100].")] = None,
-    dt: Annotated[Optional[float], typer.Option(help="Control period = dataset dt, seconds [default: 0.2].")] = None,
-    speed: Annotated[Optional[float], typer.Option(help="Commanded forward speed, m/s [default: 0.5].")] = None,
-    physics_timestep: Annotated[Optional[float], typer.Option(help="Physics step, seconds [default: 1/30].")] = None,
+    steps: Annotated[int | None, typer.Option(help="Steps per trajectory T [default: 100].")] = None,
+    dt: Annotated[float | None, typer.Option(help="Control period = dataset dt, seconds [default: 0.2].")] = None,
+    speed: Annotated[float | None, typer.Option(help="Commanded forward speed, m/s [default: 0.5].")] = None,
+    physics_timestep: Annotated[float | None, typer.Option(help="Physics step, seconds [default: 1/30].")] = None,
     noise: Annotated[
-        Optional[bool], typer.Option("--noise/--no-noise", help="Record noisy odometry beside the ground truth.")
+        bool | None, typer.Option("--noise/--no-noise", help="Record noisy odometry beside the ground truth.")
     ] = None,
-    latency_steps: Annotated[Optional[int], typer.Option(help="Actuation latency in control periods [default: 0].")] = None,
-    dataset_version: Annotated[Optional[str], typer.Option(help="Version label of the dataset [default: 1.0.0].")] = None,
-    name: Annotated[Optional[str], typer.Option(help="Dataset name [default: the folder name].")] = None,
+    latency_steps: Annotated[int | None, typer.Option(help="Actuation latency in control periods [default: 0].")] = None,
+    dataset_version: Annotated[str | None, typer.Option(help="Version label of the dataset [default: 1.0.0].")] = None,
+    name: Annotated[str | None, typer.Option(help="Dataset name [default: the folder name].")] = None,
     config: Annotated[
-        Optional[Path], typer.Option("--config", help="JSON file with a (partial) generation config; see `trajgen config`.")
+        Path | None, typer.Option("--config", help="JSON file with a (partial) generation config; see `trajgen config`.")
     ] = None,
     set_: Annotated[
-        Optional[list[str]], typer.Option("--set", help="Override any config key, e.g. --set env.policy.margin_m=0.6.")
+        list[str] | None, typer.Option("--set", help="Override any config key, e.g. --set env.policy.margin_m=0.6.")
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Generate a dataset (or resume one: finished shards whose checksums verify are kept)."""
-    from trajgen.dataset.generate import _write_json_atomic, check_folder
+    from trajgen.dataset.generate import _write_json_atomic, check_folder, parse_shard_range
     from trajgen.dataset.generate import generate as run
 
     cfg = build_config(
@@ -160,6 +160,9 @@ def generate(
         latency_steps=latency_steps,
         physics_timestep=physics_timestep,
     )
+    if workers < 1:
+        raise ConfigError(f"--workers: expected a positive integer, got {workers}")
+    parse_shard_range(shard_range, cfg.n_shards)  # fail before any output on a bad range
     check_folder(cfg, out)
     saved = out / CONFIG_FILE
     if not saved.exists():
@@ -267,7 +270,8 @@ def show_config() -> None:
 def main() -> None:
     """Console-script entry point: errors become one line on stderr and a non-zero exit code."""
     try:
-        app(standalone_mode=False)
+        rc = app(standalone_mode=False)  # returns the code of a typer.Exit raised by a command
+        sys.exit(rc if isinstance(rc, int) else 0)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except TyperException as exc:  # usage errors: unknown option, bad value, missing argument

@@ -1,0 +1,99 @@
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+
+from trajgen.dataset import load_manifest
+
+CLI = [sys.executable, "-m", "trajgen"]
+
+
+def run(*args, check_rc=None):
+    p = subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=300)
+    if check_rc is not None:
+        assert p.returncode == check_rc, p.stderr
+    return p
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "ds"
+    run("generate", "--out", out, "--backend", "kinematic", "--shards", 4, "--per-shard", 5, "--steps", 12, "-q", check_rc=0)
+    return out
+
+
+def test_generate_info_validate_card(dataset):
+    m = load_manifest(dataset)
+    assert m["T"] == 12 and len(m["shards"]) == 4 and m["config"]["per_shard"] == 5
+    info = run("info", dataset, check_rc=0).stdout
+    assert re.search(r"split +train +3 shards +15 trajectories", info) and "coverage     CV" in info
+    assert run("validate", dataset, check_rc=0).stdout.startswith("OK 4 shards verified")
+    (dataset / "README.md").unlink()
+    run("card", dataset, check_rc=0)
+    assert (dataset / "README.md").read_text().startswith("---\nlicense: mit")
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--shards", "0"], "n_shards: expected a positive value, got 0"),
+        (["--per-shard", "-2"], "per_shard: expected a positive value, got -2"),
+        (["--format", "csv"], "format: expected 'parquet' or 'hdf5', got 'csv'"),
+        (["--train-fraction", "2"], "train_fraction: expected a value in [0, 1], got 2.0"),
+        (["--set", "env.robot.speed=1"], "unknown config key 'env.robot.speed'"),
+        (["--shard-range", "5:2"], "--shard-range: expected 0 <= A < B <= 100"),
+        (["--workers", "0"], "--workers: expected a positive integer, got 0"),
+        (["--shards", "x"], "Invalid value for '--shards'"),
+    ],
+)
+def test_bad_input_is_one_line_and_nonzero(tmp_path, args, message):
+    p = run("generate", "--out", tmp_path / "new", "--backend", "kinematic", *args)
+    assert p.returncode != 0
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("trajgen: error:") and message in lines[0], p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_existing_dataset_is_not_damaged_by_a_conflicting_run(dataset):
+    before = {p: p.read_bytes() for p in dataset.rglob("*") if p.is_file()}
+    p = run("generate", "--out", dataset, "--backend", "kinematic", "--shards", 4, "--per-shard", 5, "--seed", 9)
+    assert p.returncode == 1 and "already holds another dataset" in p.stderr
+    assert {p: p.read_bytes() for p in dataset.rglob("*") if p.is_file()} == before
+
+
+def test_validate_fails_on_a_corrupted_shard_and_names_it(tmp_path):
+    out = tmp_path / "ds"
+    run("generate", "--out", out, "--backend", "kinematic", "--shards", 3, "--per-shard", 2, "--steps", 5, "-q", check_rc=0)
+    m = json.loads((out / "manifest.json").read_text())
+    bad = out / m["shards"][2]["path"]
+    bad.write_bytes(bad.read_bytes()[:-10])
+    p = run("validate", out)
+    assert p.returncode == 1
+    assert f"BAD {m['shards'][2]['path']}: sha256 mismatch" in p.stderr
+    assert "1 bad shard(s)" in p.stderr
+
+
+def test_cluster_style_ranges_then_manifest(tmp_path):
+    out = tmp_path / "ds"
+    common = ["--out", out, "--backend", "kinematic", "--shards", 4, "--per-shard", 2, "--steps", 5, "-q"]
+    first = run("generate", *common, "--shard-range", "0:2", check_rc=0)
+    assert "run: trajgen manifest" in first.stderr and not (out / "manifest.json").exists()
+    run("generate", *common, "--shard-range", "2:4", check_rc=0)
+    run("manifest", out, check_rc=0)
+    assert len(load_manifest(out)["shards"]) == 4
+
+
+def test_missing_dataset_is_a_clear_error(tmp_path):
+    p = run("info", tmp_path / "nothing")
+    assert p.returncode == 1 and p.stderr.strip() == (
+        f"trajgen: error: {tmp_path / 'nothing'} has no manifest.json: not a finished trajgen dataset "
+        "(rerun `trajgen generate`)"
+    )
+
+
+def test_help_explains_the_options():
+    out = run("generate", "--help", check_rc=0).stdout
+    for word in ("--shard-range", "--workers", "--backend", "m/s", "seconds"):
+        assert word in out
