@@ -1,0 +1,19 @@
+model_checkpoint:
+  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  filename: "step_{step:08d}"
+  auto_insert_metric_name: false
+  # last.ckpt is what ckpt_path=... resumes from
+  save_last: true
+  every_n_train_steps: ${trainer.val_check_interval}
+  save_top_k: -1
+lr_monitor:
+  _target_: lightning.pytorch.callbacks.LearningRateMonitor
+  logging_interval: step
+activation_snapshots:
+  _target_: slgcm.callbacks.ActivationSnapshots
+  dirpath: ${paths.output_dir}/snapshots
+  # every K optimiser steps (null or 0: off); snapshots/step_XXXXXXXX.npz in the gridstats format
+  every_n_steps: null
+  n_trajectories: 2000
+  split: eval

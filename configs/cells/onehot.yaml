@@ -1,0 +1,6 @@
+# Hard targets: the nearest place-cell centre (DeepMind's `voronoi` option).
+defaults:
+  - gaussian
+  - _self_
+place:
+  targets: onehot

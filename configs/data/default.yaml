@@ -1,0 +1,22 @@
+_target_: slgcm.datamodule.TrajectoryDataModule
+# Dataset directory written by trajgen (datasets/FORMAT.md); `make demo` writes data/demo.
+root: data/demo
+# Trajectories per optimiser step and per DDP rank (DeepMind: 10).
+batch_size: 10
+eval_batch_size: 500
+# auto: load a split into memory if smaller than memory_limit_mb, else stream it shard by shard.
+mode: auto
+memory_limit_mb: 1024
+# 0 is fastest on small machines: reading is ~100x faster than training.
+num_workers: 0
+# Shards mixed in one shuffle buffer when streaming.
+shuffle_shards: 2
+# ego_vel (clean) or odom_ego_vel (noisy odometry) when the dataset has it.
+velocity_field: ego_vel
+# Check every shard's sha256 against the manifest before training.
+verify: false
+seed: ${seed}
+train_split: train
+eval_split: eval
+max_train_trajectories: null
+max_eval_trajectories: null

@@ -1,0 +1,30 @@
+# @package _global_
+# The recipe that gave grid-like linear units soonest on a 2-core CPU (docs/slgcm.md, "The fast preset"):
+# Adam lr 1e-3, value clipping 1e-3, batch 10 (emergence is limited by updates, not samples), Gaussian place
+# cells with DeepMind's 0.01 m width in a 2.2 m box scaled to the arena, 12 HD cells, snapshots for gridness
+# curves. Measured in a 2.2 m box (pilot.md); on the 6.4 m arena only the scaling was applied (not re-measured).
+defaults:
+  - override /optim: adam
+  - override /cells: gaussian
+
+data:
+  batch_size: 10
+cells:
+  place:
+    n_cells: 256
+    sigma_m: 0.01
+    sigma_ref_side_m: 2.2
+optim:
+  lr: 1.0e-3
+model:
+  net:
+    forget_bias: 1.0
+trainer:
+  max_steps: 30000
+  gradient_clip_val: 1.0e-3
+  gradient_clip_algorithm: value
+  val_check_interval: 1000
+callbacks:
+  activation_snapshots:
+    every_n_steps: 1000
+    n_trajectories: 2000

@@ -1,0 +1,8 @@
+# Run and sweep directories (relative to the launch directory; both are gitignored).
+run:
+  dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+sweep:
+  dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  subdir: ${hydra.job.num}
+job:
+  chdir: false

@@ -1,0 +1,21 @@
+_target_: slgcm.module.GridCellModule
+net:
+  _target_: slgcm.model.GridCellNet
+  # n_place and n_hd are filled in from the cell ensembles
+  input_size: 3
+  hidden_size: 128
+  bottleneck_size: 256
+  dropout: 0.5
+  bottleneck_bias: false
+  # Sonnet 1's LSTM adds +1 to the forget gate; PyTorch's nn.LSTM adds 0
+  forget_bias: 1.0
+  # pytorch (uniform) or sonnet (truncated normal)
+  init: pytorch
+# L2 coefficient on the linear layer and readout weights (DeepMind's intended 1e-5 was never added to the loss)
+weight_decay: 0.0
+decayed: [bottleneck.weight, pc_head.weight, hd_head.weight]
+# Gaussian noise std added to [v, sin, cos] inputs during training (robustness experiments)
+input_noise_std: [0.0, 0.0, 0.0]
+# decoded position = mean centre of the k most probable place cells (Sorscher: 3)
+decode_k: 3
+scheduler_interval: step

@@ -1,0 +1,1 @@
+# no learning-rate schedule (the key is null)

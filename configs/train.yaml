@@ -1,0 +1,24 @@
+# Main config of `slgcm-train`. Compose order follows the lightning-hydra-template; later entries override earlier.
+defaults:
+  - _self_
+  - data: default
+  - cells: gaussian
+  - model: lstm
+  - optim: adam
+  - scheduler: none
+  - trainer: default
+  - logger: default
+  - callbacks: default
+  - paths: default
+  - hydra: default
+  # a preset from configs/experiment/ (smoke, fast, paper, banino); it may override anything above
+  - experiment: null
+
+# Seed of everything (data order, cell centres, weights, dropout). Always an integer, recorded in every output.
+seed: 0
+# Resume: path of a checkpoint written by a previous run (its last.ckpt continues where it stopped).
+ckpt_path: null
+# Metric returned to Hydra sweepers (e.g. Optuna); also the checkpoint monitor.
+optimized_metric: val/pos_err_cm
+# Run the eval split once after training with the last weights.
+validate_after_fit: true

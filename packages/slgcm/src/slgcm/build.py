@@ -1,0 +1,90 @@
+"""Build the network, the ensembles and the LightningModule from a (resolved) run configuration.
+
+Shared by training, which has the Hydra config, and by export/evaluation, which read the same configuration back
+from ``checkpoint["slgcm"]["config"]`` so a checkpoint alone rebuilds the exact architecture.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from slgcm.ensembles import HeadDirectionCells, PlaceCells
+from slgcm.errors import CheckpointError
+from slgcm.model import GridCellNet
+
+__all__ = ["build_parts", "build_module", "load_checkpoint", "Loaded"]
+
+
+def _cfg(cfg) -> DictConfig:
+    return cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
+
+
+def build_parts(cfg, extent) -> tuple[PlaceCells, HeadDirectionCells, GridCellNet]:
+    """Place cells over ``extent`` ((2, 2) metres), head-direction cells and the network sized to them."""
+    cfg = _cfg(cfg)
+    extent = np.asarray(extent, dtype=np.float64).tolist()
+    place = instantiate(cfg.cells.place, extent=extent)
+    hd = instantiate(cfg.cells.head_direction)
+    net = instantiate(cfg.model.net, n_place=place.n_cells, n_hd=hd.n_cells)
+    return place, hd, net
+
+
+def build_module(cfg, extent, run_config: dict | None = None):
+    """The :class:`~slgcm.module.GridCellModule` of a run, with its optimiser and schedule as partials."""
+    cfg = _cfg(cfg)
+    place, hd, net = build_parts(cfg, extent)
+    optimizer = instantiate(cfg.optim)
+    scheduler = instantiate(cfg.scheduler) if cfg.get("scheduler") else None
+    module_cfg = OmegaConf.masked_copy(cfg.model, [k for k in cfg.model if k != "net"])
+    module = instantiate(module_cfg, net=net, place=place, hd=hd, optimizer=optimizer, scheduler=scheduler,
+                         _convert_="all")
+    # Assigned after instantiate, which would otherwise build every _target_ inside the stored config.
+    module.run_config = run_config or {}
+    return module
+
+
+@dataclass
+class Loaded:
+    """A trained network rebuilt from a checkpoint (dropout off, on the CPU)."""
+
+    net: GridCellNet
+    place: PlaceCells
+    hd: HeadDirectionCells
+    config: dict
+    seed: int | None
+    global_step: int
+    decode_k: int
+
+
+def load_checkpoint(path: str | Path) -> Loaded:
+    """Rebuild the network and ensembles stored in a checkpoint written by ``slgcm-train``.
+
+    Raises
+    ------
+    CheckpointError
+        When the file is missing, unreadable or lacks the ``slgcm`` section.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"expected a checkpoint file, got {str(path)!r} which does not exist")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
+        raise CheckpointError(f"expected a torch checkpoint at {path}, got an unreadable file ({exc})") from None
+    meta = ckpt.get("slgcm") if isinstance(ckpt, dict) else None
+    if not meta or "config" not in meta:
+        raise CheckpointError(f"expected a checkpoint written by slgcm-train, got {path} without an 'slgcm' section")
+    cfg = meta["config"]
+    place, hd, net = build_parts(cfg, meta["extent"])
+    state = ckpt["state_dict"]
+    for prefix, mod in (("net.", net), ("place.", place), ("hd.", hd)):
+        mod.load_state_dict({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)})
+        mod.eval()
+    return Loaded(net=net, place=place, hd=hd, config=cfg, seed=meta.get("seed"),
+                  global_step=int(ckpt.get("global_step", 0)), decode_k=int(cfg["model"].get("decode_k", 3)))

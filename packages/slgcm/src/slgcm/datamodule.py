@@ -1,0 +1,297 @@
+"""LightningDataModule serving the ``train`` and ``eval`` splits of a trajectory dataset.
+
+Two modes:
+
+- ``memory``: the split is read once into NumPy arrays and served by a seeded batch sampler (fast, exact
+  reshuffling every epoch).
+- ``stream``: shards are read one buffer of ``shuffle_shards`` shards at a time, with the shard order reshuffled
+  every epoch and the trajectories permuted within the buffer, so memory stays bounded whatever the split size.
+
+Both split the data between DDP ranks (each rank sees its own part) and, in ``stream`` mode, between DataLoader
+workers; HDF5 files are opened only inside the worker that reads them.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Iterator
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset, IterableDataset, Sampler, get_worker_info
+
+from slgcm.dataset import (
+    TRAINING_FIELDS,
+    Manifest,
+    read_manifest,
+    read_shard,
+    verify_checksums,
+)
+from slgcm.errors import ConfigError
+
+__all__ = ["TrajectoryDataModule", "BatchIndexSampler", "ArrayBatches", "ShardStream"]
+
+_BYTES_PER_FLOAT = 4
+
+
+def _to_batch(arrays: dict[str, np.ndarray], velocity_field: str) -> dict[str, torch.Tensor]:
+    batch = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in arrays.items()}
+    if velocity_field != "ego_vel":
+        batch["ego_vel"] = batch.pop(velocity_field)
+    return batch
+
+
+class BatchIndexSampler(Sampler):
+    """Yield arrays of trajectory indices, one per batch, for this DDP rank.
+
+    Parameters
+    ----------
+    n : int
+        Trajectories in the split.
+    batch_size : int
+    shuffle : bool
+        Permute anew every epoch (seeded by ``seed`` and the epoch), else keep file order.
+    seed : int
+    drop_last : bool
+        Drop the last incomplete batch (training); keep it for evaluation.
+    rank, world_size : int
+        Every rank gets the same number of batches from its own part of the permutation, as DDP requires.
+    """
+
+    def __init__(self, n, batch_size, *, shuffle, seed, drop_last, rank=0, world_size=1):
+        self.n, self.batch_size, self.shuffle, self.seed = n, batch_size, shuffle, seed
+        self.drop_last, self.rank, self.world_size = drop_last, rank, world_size
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        """Called by Lightning before each epoch."""
+        self.epoch = epoch
+
+    def _rank_indices(self) -> np.ndarray:
+        if self.shuffle:
+            order = np.random.default_rng([self.seed, self.epoch]).permutation(self.n)
+        else:
+            order = np.arange(self.n)
+        per_rank = self.n // self.world_size if self.drop_last else math.ceil(self.n / self.world_size)
+        part = order[self.rank * per_rank : (self.rank + 1) * per_rank]
+        return part
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        idx = self._rank_indices()
+        stop = len(idx) - len(idx) % self.batch_size if self.drop_last else len(idx)
+        for start in range(0, stop, self.batch_size):
+            yield idx[start : start + self.batch_size]
+
+    def __len__(self) -> int:
+        n = len(self._rank_indices())
+        return n // self.batch_size if self.drop_last else math.ceil(n / self.batch_size)
+
+
+class ArrayBatches(Dataset):
+    """In-memory split; ``dataset[index_array]`` returns a whole batch (no per-item collation)."""
+
+    def __init__(self, arrays: dict[str, np.ndarray], velocity_field: str = "ego_vel"):
+        self.arrays = arrays
+        self.velocity_field = velocity_field
+
+    def __len__(self) -> int:
+        return len(next(iter(self.arrays.values())))
+
+    def __getitem__(self, idx) -> dict[str, torch.Tensor]:
+        return _to_batch({k: v[idx] for k, v in self.arrays.items()}, self.velocity_field)
+
+
+class ShardStream(IterableDataset):
+    """Stream batches from the shards of one split with bounded memory.
+
+    The shard order is a permutation seeded by ``(seed, epoch)``; shards are split first between DDP ranks
+    (truncated to a multiple of the world size so every rank runs the same number of steps), then between
+    workers. Each worker reads ``shuffle_shards`` shards at a time, permutes their trajectories and yields batches.
+    """
+
+    def __init__(self, manifest: Manifest, split: str, fields, batch_size: int, *, shuffle: bool, seed: int,
+                 drop_last: bool, shuffle_shards: int = 2, velocity_field: str = "ego_vel",
+                 rank: int = 0, world_size: int = 1):
+        self.manifest, self.split, self.fields = manifest, split, tuple(fields)
+        self.batch_size, self.shuffle, self.seed, self.drop_last = batch_size, shuffle, seed, drop_last
+        self.shuffle_shards, self.velocity_field = max(1, shuffle_shards), velocity_field
+        self.rank, self.world_size = rank, world_size
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def _my_shards(self, worker: int, n_workers: int):
+        shards = self.manifest.split_shards(self.split)
+        if self.shuffle:
+            order = np.random.default_rng([self.seed, self.epoch, 1]).permutation(len(shards))
+            shards = [shards[i] for i in order]
+        if self.drop_last:
+            shards = shards[: len(shards) - len(shards) % self.world_size]
+        return shards[self.rank :: self.world_size][worker::n_workers]
+
+    def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
+        info = get_worker_info()
+        worker, n_workers = (0, 1) if info is None else (info.id, info.num_workers)
+        shards = self._my_shards(worker, n_workers)
+        rng = np.random.default_rng([self.seed, self.epoch, 2, self.rank, worker])
+        carry: dict[str, np.ndarray] | None = None
+        for start in range(0, len(shards), self.shuffle_shards):
+            parts = [read_shard(self.manifest, s, self.fields) for s in shards[start : start + self.shuffle_shards]]
+            if carry is not None:
+                parts.insert(0, carry)
+            buf = {k: np.concatenate([p[k] for p in parts]) for k in self.fields}
+            n = len(buf[self.fields[0]])
+            order = rng.permutation(n) if self.shuffle else np.arange(n)
+            full = n - n % self.batch_size
+            for b in range(0, full, self.batch_size):
+                sel = order[b : b + self.batch_size]
+                yield _to_batch({k: v[sel] for k, v in buf.items()}, self.velocity_field)
+            rest = order[full:]
+            carry = {k: v[rest] for k, v in buf.items()} if len(rest) else None
+        if carry is not None and not self.drop_last:
+            yield _to_batch(carry, self.velocity_field)
+
+
+class _EpochLoader(DataLoader):
+    """A DataLoader that tells its streaming dataset the epoch before the workers copy it."""
+
+    def __init__(self, *args, epoch_fn, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._epoch_fn = epoch_fn
+
+    def __iter__(self):
+        self.dataset.set_epoch(self._epoch_fn())
+        return super().__iter__()
+
+
+class TrajectoryDataModule(L.LightningDataModule):
+    """Serve the ``train`` and ``eval`` splits of a dataset directory.
+
+    Parameters
+    ----------
+    root : str
+        Dataset directory (``data.root=DIR`` on the command line).
+    batch_size : int
+        Trajectories per training batch (per DDP rank).
+    eval_batch_size : int
+        Trajectories per evaluation batch.
+    mode : {"auto", "memory", "stream"}
+        ``auto`` loads a split into memory when it takes less than ``memory_limit_mb``, else streams it.
+    memory_limit_mb : float
+        Threshold (MiB) for ``auto``.
+    num_workers : int
+        DataLoader worker processes (the loader is rarely the bottleneck; 0 is usually fastest on 2 cores).
+    shuffle_shards : int
+        Shards mixed together in one shuffle buffer in ``stream`` mode.
+    velocity_field : str
+        The (T, 3) input field, ``ego_vel`` or ``odom_ego_vel`` (noisy odometry) when the dataset has it.
+    verify : bool
+        Check every shard's sha256 against the manifest in ``setup`` (reads every byte once).
+    seed : int
+        Seed of the shuffling; the data order is a function of ``(seed, epoch)`` only.
+    train_split, eval_split : str
+        Split names.
+    max_train_trajectories, max_eval_trajectories : int or None
+        Use only the first n trajectories (in file order) of a split; memory mode only.
+    """
+
+    def __init__(self, root: str, batch_size: int = 10, eval_batch_size: int = 500, mode: str = "auto",
+                 memory_limit_mb: float = 1024.0, num_workers: int = 0, shuffle_shards: int = 2,
+                 velocity_field: str = "ego_vel", verify: bool = False, seed: int = 0,
+                 train_split: str = "train", eval_split: str = "eval",
+                 max_train_trajectories: int | None = None, max_eval_trajectories: int | None = None):
+        super().__init__()
+        if mode not in ("auto", "memory", "stream"):
+            raise ConfigError(f"expected data.mode in auto/memory/stream, got {mode!r}")
+        if batch_size < 1 or eval_batch_size < 1:
+            raise ConfigError(f"expected batch sizes >= 1, got {batch_size} and {eval_batch_size}")
+        if seed is None:
+            raise ConfigError("expected an integer data.seed, got None; set seed=... (0 is fine)")
+        self.root, self.batch_size, self.eval_batch_size, self.mode = root, batch_size, eval_batch_size, mode
+        self.memory_limit_mb, self.num_workers, self.shuffle_shards = memory_limit_mb, num_workers, shuffle_shards
+        self.velocity_field, self.verify, self.seed = velocity_field, verify, int(seed)
+        self.train_split, self.eval_split = train_split, eval_split
+        self.max_trajectories = {train_split: max_train_trajectories, eval_split: max_eval_trajectories}
+        self.manifest = read_manifest(root)
+        self.fields = tuple(velocity_field if f == "ego_vel" else f for f in TRAINING_FIELDS)
+        self._arrays: dict[str, dict[str, np.ndarray]] = {}
+
+    @property
+    def extent(self) -> np.ndarray:
+        """Arena bounds ``[[xmin, xmax], [ymin, ymax]]`` (m) from the manifest."""
+        return self.manifest.extent
+
+    def split_mode(self, split: str) -> str:
+        """``memory`` or ``stream`` for this split."""
+        if self.mode != "auto":
+            return self.mode
+        floats = sum(int(np.prod([self.manifest.T if d == "T" else int(d)
+                                  for d in self.manifest.fields[f]["shape"]] or [1])) for f in self.fields)
+        n = self.manifest.n_trajectories(split)
+        limit = self.max_trajectories.get(split)
+        n = min(n, limit) if limit else n
+        return "memory" if n * floats * _BYTES_PER_FLOAT < self.memory_limit_mb * 2**20 else "stream"
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.verify:
+            verify_checksums(self.manifest)
+
+    def load_split(self, split: str) -> dict[str, np.ndarray]:
+        """Read a whole split into memory (cached)."""
+        if split not in self._arrays:
+            parts, have, limit = [], 0, self.max_trajectories.get(split)
+            for shard in self.manifest.split_shards(split):
+                parts.append(read_shard(self.manifest, shard, self.fields))
+                have += shard.n_trajectories
+                if limit and have >= limit:
+                    break
+            arrays = {k: np.concatenate([p[k] for p in parts]) for k in self.fields}
+            if limit:
+                arrays = {k: v[:limit] for k, v in arrays.items()}
+            self._arrays[split] = arrays
+        return self._arrays[split]
+
+    def _rank(self) -> tuple[int, int]:
+        trainer = getattr(self, "trainer", None)
+        if trainer is None:
+            return 0, 1
+        return trainer.global_rank, trainer.world_size
+
+    def _epoch(self) -> int:
+        trainer = getattr(self, "trainer", None)
+        return 0 if trainer is None else int(trainer.current_epoch)
+
+    def _loader(self, split: str, batch_size: int, train: bool) -> DataLoader:
+        rank, world = self._rank()
+        common = dict(num_workers=self.num_workers, pin_memory=False)
+        if self.split_mode(split) == "memory":
+            arrays = self.load_split(split)
+            n = len(arrays[self.fields[0]])
+            if train and n < batch_size * world:
+                raise ConfigError(
+                    f"expected at least batch_size x world_size = {batch_size * world} training trajectories, "
+                    f"got {n}; lower data.batch_size or use a larger dataset"
+                )
+            sampler = BatchIndexSampler(n, batch_size, shuffle=train, seed=self.seed, drop_last=train,
+                                        rank=rank, world_size=world)
+            return DataLoader(ArrayBatches(arrays, self.velocity_field), sampler=sampler, batch_size=None,
+                              persistent_workers=self.num_workers > 0, **common)
+        if self.max_trajectories.get(split):
+            warnings.warn("max_*_trajectories is ignored in stream mode", stacklevel=2)
+        stream = ShardStream(self.manifest, split, self.fields, batch_size, shuffle=train, seed=self.seed,
+                             drop_last=train, shuffle_shards=self.shuffle_shards,
+                             velocity_field=self.velocity_field, rank=rank, world_size=world)
+        # Workers must not persist: each epoch they need a fresh copy of the dataset carrying the new epoch.
+        return _EpochLoader(stream, batch_size=None, epoch_fn=self._epoch, **common)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader(self.train_split, self.batch_size, train=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader(self.eval_split, self.eval_batch_size, train=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self.val_dataloader()

@@ -1,0 +1,136 @@
+"""Ground-truth cell ensembles: the place-cell and head-direction codes used as targets and initial inputs.
+
+The preferred positions and directions are ``torch`` buffers, so they travel inside every checkpoint; they are
+drawn once from a recorded seed (``numpy.random.SeedSequence(seed, spawn_key=(k,))``, k = 0 for place cells and
+k = 1 for head-direction cells, so the two draws are independent even with the same seed).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch import nn
+
+from slgcm.errors import ConfigError
+
+__all__ = ["PlaceCells", "HeadDirectionCells", "TARGET_TYPES"]
+
+TARGET_TYPES = ("softmax", "dos", "onehot")
+
+
+def _rng(seed: int, key: int) -> np.random.Generator:
+    if seed is None:
+        raise ConfigError("expected an integer cells seed, got None; set seed=... (0 is fine)")
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(key,)))
+
+
+class PlaceCells(nn.Module):
+    """Place-cell ensemble with centres uniform over the arena.
+
+    Parameters
+    ----------
+    n_cells : int
+        Number of place cells N.
+    sigma_m : float
+        Field width σ (m): the standard deviation of the isotropic Gaussian.
+    extent : array-like of shape (2, 2)
+        Arena bounds ``[[xmin, xmax], [ymin, ymax]]`` (m); normally taken from the dataset manifest.
+    seed : int
+        Seed of the centres.
+    targets : {"softmax", "dos", "onehot"}
+        ``softmax``: the Gaussian-mixture posterior of Banino et al. 2018, Eq. 1,
+        ``softmax_i(-||x - c_i||² / 2σ²)``. ``dos``: difference of softmaxes (Sorscher et al. 2023; the surround
+        has variance ``surround_scale · σ²``), shifted to be non-negative and renormalised as in
+        ``ganguli-lab/grid-pattern-formation`` ``place_cells.py``. ``onehot``: the nearest centre (DeepMind's
+        ``voronoi`` targets).
+    surround_scale : float
+        Ratio of surround to centre variance for ``dos``.
+    sigma_ref_side_m : float or None
+        When set, σ is given for an arena of this side and is scaled by ``side / sigma_ref_side_m`` (e.g. the
+        DeepMind σ = 0.01 m for a 2.2 m box).
+
+    Notes
+    -----
+    The LSTM's initial state is computed from the same code at the starting position.
+    """
+
+    def __init__(self, n_cells: int, sigma_m: float, extent, seed: int, targets: str = "softmax",
+                 surround_scale: float = 2.0, sigma_ref_side_m: float | None = None):
+        super().__init__()
+        rng = _rng(seed, 0)
+        if targets not in TARGET_TYPES:
+            raise ConfigError(f"expected cells.place.targets in {TARGET_TYPES}, got {targets!r}")
+        if n_cells < 1 or sigma_m <= 0:
+            raise ConfigError(f"expected n_cells >= 1 and sigma_m > 0, got {n_cells} and {sigma_m}")
+        extent = np.asarray(extent, dtype=np.float64).reshape(2, 2)
+        side = float(max(extent[:, 1] - extent[:, 0]))
+        self.sigma_m = float(sigma_m) * (side / sigma_ref_side_m if sigma_ref_side_m else 1.0)
+        self.n_cells, self.targets, self.surround_scale, self.seed = n_cells, targets, surround_scale, int(seed)
+        u = rng.uniform(size=(n_cells, 2))
+        centres = extent[:, 0] + u * (extent[:, 1] - extent[:, 0])
+        self.register_buffer("centres", torch.as_tensor(centres, dtype=torch.float32))
+        self.register_buffer("extent", torch.as_tensor(extent, dtype=torch.float32))
+
+    def sq_dist(self, pos: torch.Tensor) -> torch.Tensor:
+        """Squared distances (m²) of shape (..., N) from positions (..., 2) to every centre."""
+        d = pos.unsqueeze(-2) - self.centres
+        return (d * d).sum(-1)
+
+    @torch.no_grad()
+    def code(self, pos: torch.Tensor) -> torch.Tensor:
+        """Target distribution over the N cells, shape (..., N), for positions (..., 2) in metres."""
+        d2 = self.sq_dist(pos.float())
+        if self.targets == "onehot":
+            return nn.functional.one_hot(d2.argmin(-1), self.n_cells).to(d2.dtype)
+        out = torch.softmax(-d2 / (2 * self.sigma_m**2), dim=-1)
+        if self.targets == "dos":
+            out = out - torch.softmax(-d2 / (2 * self.surround_scale * self.sigma_m**2), dim=-1)
+            out = out - out.min(-1, keepdim=True).values
+            out = out / out.sum(-1, keepdim=True)
+        return out
+
+    def decode(self, probs: torch.Tensor, k: int = 3) -> torch.Tensor:
+        """Position (..., 2) in metres: the mean of the centres of the k most probable cells."""
+        idx = probs.topk(k, dim=-1).indices
+        return self.centres[idx].mean(-2)
+
+
+class HeadDirectionCells(nn.Module):
+    """Head-direction ensemble with preferred directions uniform on (−π, π).
+
+    Parameters
+    ----------
+    n_cells : int
+        Number of cells M.
+    kappa : float
+        Von Mises concentration κ (dimensionless).
+    seed : int
+        Seed of the preferred directions.
+
+    Notes
+    -----
+    Targets are the von Mises-mixture posterior of Banino et al. 2018, Eq. 2,
+    ``softmax_j(κ cos(φ − μ_j))``.
+    """
+
+    def __init__(self, n_cells: int, kappa: float, seed: int):
+        super().__init__()
+        rng = _rng(seed, 1)
+        if n_cells < 1 or kappa <= 0:
+            raise ConfigError(f"expected n_cells >= 1 and kappa > 0, got {n_cells} and {kappa}")
+        self.n_cells, self.kappa, self.seed = n_cells, float(kappa), int(seed)
+        mu = rng.uniform(-math.pi, math.pi, size=n_cells)
+        self.register_buffer("directions", torch.as_tensor(mu, dtype=torch.float32))
+
+    @torch.no_grad()
+    def code(self, hd: torch.Tensor) -> torch.Tensor:
+        """Target distribution (..., M) for headings (...) in radians."""
+        return torch.softmax(self.kappa * torch.cos(hd.float().unsqueeze(-1) - self.directions), dim=-1)
+
+    def decode(self, probs: torch.Tensor) -> torch.Tensor:
+        """Heading (...) in radians: the probability-weighted circular mean of the preferred directions."""
+        s = (probs * torch.sin(self.directions)).sum(-1)
+        c = (probs * torch.cos(self.directions)).sum(-1)
+        return torch.atan2(s, c)

@@ -1,0 +1,25 @@
+"""Typed errors of slgcm.
+
+Every message follows "expected X, got Y" and says what to do, so that the command-line tools can print it as one
+line and exit non-zero without a traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError"]
+
+
+class SlgcmError(Exception):
+    """Base class of every error raised on purpose by slgcm."""
+
+
+class DatasetError(SlgcmError):
+    """A dataset directory does not follow ``datasets/FORMAT.md`` (missing files, unknown schema, bad checksum)."""
+
+
+class ConfigError(SlgcmError):
+    """A configuration value is out of range or inconsistent with the data."""
+
+
+class CheckpointError(SlgcmError):
+    """A checkpoint cannot be read or was not written by slgcm."""

@@ -1,0 +1,156 @@
+"""Run a trained network over a split and write what it computes (the file gridstats reads; docs/activations.md)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from slgcm.build import Loaded, load_checkpoint
+from slgcm.dataset import Manifest, iter_shard_blocks, read_manifest
+from slgcm.ensembles import HeadDirectionCells, PlaceCells
+from slgcm.errors import ConfigError
+from slgcm.model import GridCellNet
+from slgcm.writers import open_writer
+
+__all__ = ["EXPORT_FIELDS", "run_network", "iter_split", "export_activations", "export_shapes", "export_meta"]
+
+#: Dataset fields an export reads.
+EXPORT_FIELDS = ("traj_id", "init_pos", "init_hd", "ego_vel", "target_pos", "target_hd")
+
+
+@torch.no_grad()
+def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, block: dict[str, np.ndarray],
+                decode_k: int = 3) -> dict[str, np.ndarray]:
+    """Outputs of the network with dropout off for a block of n trajectories of T steps.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``activations`` (n, T, bottleneck) linear layer, ``lstm`` (n, T, hidden), ``positions`` (n, T, 2) m and
+        ``headings`` (n, T) rad (true, after each step), ``decoded_positions`` (n, T, 2) m, ``decoded_headings``
+        (n, T) rad, ``init_positions`` (n, 2), ``init_headings`` (n,), ``traj_id`` (n,).
+    """
+    was_training = net.training
+    net.eval()
+    try:
+        device = next(net.parameters()).device
+        t = {k: torch.as_tensor(np.asarray(v, dtype=np.float32), device=device)
+             for k, v in block.items() if k != "traj_id"}
+        out = net(t["ego_vel"], place.code(t["init_pos"]), hd.code(t["init_hd"]))
+        dec_pos = place.decode(out.pc_logits, decode_k)
+        dec_hd = hd.decode(torch.softmax(out.hd_logits, -1))
+    finally:
+        net.train(was_training)
+    n = len(t["ego_vel"])
+    traj_id = np.asarray(block["traj_id"], dtype=np.int64) if "traj_id" in block else np.full(n, -1, np.int64)
+    arrays = {
+        "activations": out.bottleneck,
+        "lstm": out.lstm,
+        "positions": t["target_pos"],
+        "headings": t["target_hd"],
+        "decoded_positions": dec_pos,
+        "decoded_headings": dec_hd,
+        "init_positions": t["init_pos"],
+        "init_headings": t["init_hd"],
+    }
+    arrays = {k: v.float().cpu().numpy() for k, v in arrays.items()}
+    arrays["traj_id"] = traj_id
+    return arrays
+
+
+def export_shapes(net: GridCellNet, T: int) -> dict[str, tuple[int, ...]]:
+    """Per-trajectory shape of every array key of an export."""
+    return {
+        "activations": (T, net.bottleneck.out_features),
+        "lstm": (T, net.hidden_size),
+        "positions": (T, 2),
+        "headings": (T,),
+        "decoded_positions": (T, 2),
+        "decoded_headings": (T,),
+        "init_positions": (2,),
+        "init_headings": (),
+        "traj_id": (),
+    }
+
+
+def export_meta(place: PlaceCells, hd: HeadDirectionCells, extent, config: dict, seed, step: int, dt: float,
+                split: str) -> dict:
+    """Constant keys of an export: arena, cell tunings, configuration and provenance."""
+    return {
+        "extent": np.asarray(extent, dtype=np.float64).reshape(2, 2),
+        "place_cell_centres": place.centres.cpu().numpy().astype(np.float64),
+        "place_cell_sigma_m": np.float64(place.sigma_m),
+        "hd_directions": hd.directions.cpu().numpy().astype(np.float64),
+        "hd_kappa": np.float64(hd.kappa),
+        "config": json.dumps(config, sort_keys=True, default=str),
+        "seed": np.int64(-1 if seed is None else seed),
+        "global_step": np.int64(step),
+        "dt": np.float64(dt),
+        "split": split,
+    }
+
+
+def iter_split(manifest: Manifest, split: str, fields=EXPORT_FIELDS, block_rows: int = 500,
+               max_trajectories: int | None = None, velocity_field: str = "ego_vel") -> Iterator[dict]:
+    """Blocks of at most ``block_rows`` trajectories of a split, in file order (bounded memory)."""
+    read = tuple(velocity_field if f == "ego_vel" else f for f in fields)
+    # traj_id is optional for foreign datasets; every other field is required and checked by the reader.
+    read = tuple(f for f in read if f != "traj_id" or f in manifest.fields)
+    left = max_trajectories
+    for shard in manifest.split_shards(split):
+        for block in iter_shard_blocks(manifest, shard, read, block_rows):
+            if velocity_field != "ego_vel":
+                block["ego_vel"] = block.pop(velocity_field)
+            if left is not None:
+                block = {k: v[:left] for k, v in block.items()}
+                left -= len(block["ego_vel"])
+            if len(block["ego_vel"]):
+                yield block
+            if left is not None and left <= 0:
+                return
+
+
+def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | Path, split: str = "eval",
+                       batch_size: int = 500, max_trajectories: int | None = None) -> Path:
+    """Write the activations of a trained network over one split of a dataset.
+
+    Parameters
+    ----------
+    ckpt : path or Loaded
+        Checkpoint written by ``slgcm-train``.
+    data : path
+        Dataset directory.
+    out : path
+        Output file; its suffix picks the format (``.h5``, ``.npz``, ``.parquet``).
+    split : str
+    batch_size : int
+        Trajectories per forward pass; memory is O(batch_size), not O(split).
+    max_trajectories : int or None
+        Export only the first n trajectories of the split.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written (renamed from a temporary name only once complete).
+    """
+    loaded = ckpt if isinstance(ckpt, Loaded) else load_checkpoint(ckpt)
+    manifest = read_manifest(data)
+    n = manifest.n_trajectories(split)
+    if max_trajectories is not None:
+        if max_trajectories < 1:
+            raise ConfigError(f"expected max_trajectories >= 1, got {max_trajectories}")
+        n = min(n, max_trajectories)
+    if batch_size < 1:
+        raise ConfigError(f"expected batch_size >= 1, got {batch_size}")
+    velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")
+    meta = export_meta(loaded.place, loaded.hd, manifest.extent, loaded.config, loaded.seed, loaded.global_step,
+                       manifest.dt, split)
+    with open_writer(out, n, export_shapes(loaded.net, manifest.T), meta) as writer:
+        for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=n,
+                                velocity_field=velocity_field):
+            writer.write(run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k))
+        return writer.close()

@@ -1,0 +1,144 @@
+"""The grid-cell network of Banino et al. 2018 as a plain ``nn.Module``.
+
+``ego_vel (B, T, 3) → LSTM(128) → linear layer (256, no bias) → dropout 0.5 → place-cell logits (N) and
+head-direction logits (M)``, with the LSTM's initial state a linear map of the place- and head-direction codes at
+t = 0 (Eqs. 3 and 4 of the paper).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+from torch import nn
+
+from slgcm.errors import ConfigError
+
+__all__ = ["GridCellNet", "NetOutput", "INIT_SCHEMES"]
+
+INIT_SCHEMES = ("pytorch", "sonnet")
+
+
+class NetOutput(NamedTuple):
+    """Per-step outputs of :class:`GridCellNet` (B trajectories of T steps)."""
+
+    pc_logits: torch.Tensor  #: (B, T, N) place-cell logits
+    hd_logits: torch.Tensor  #: (B, T, M) head-direction logits
+    bottleneck: torch.Tensor  #: (B, T, bottleneck_size) linear-layer activations, before dropout
+    lstm: torch.Tensor  #: (B, T, hidden_size) LSTM hidden state
+
+
+def _trunc_normal_(t: torch.Tensor, std: float) -> None:
+    nn.init.trunc_normal_(t, mean=0.0, std=std, a=-2 * std, b=2 * std)
+
+
+class GridCellNet(nn.Module):
+    """LSTM path integrator with place- and head-direction-cell readouts.
+
+    Parameters
+    ----------
+    n_place : int
+        Number of place cells N (readout size and initial-state input).
+    n_hd : int
+        Number of head-direction cells M.
+    input_size : int
+        Size of the velocity input (3: ``[v, sin ω·dt, cos ω·dt]``).
+    hidden_size : int
+        LSTM units (128 in the paper and in DeepMind's code).
+    bottleneck_size : int
+        Units of the linear layer whose activations are scored for gridness (256).
+    dropout : float
+        Dropout probability on the linear layer (0.5; DeepMind's TF1 code passes 0.5 as keep_prob, the same).
+    bottleneck_bias : bool
+        Bias on the linear layer (DeepMind: none, ``model_bottleneck_has_bias=False``).
+    forget_bias : float
+        Constant added to the forget-gate bias. Sonnet 1's ``LSTM`` adds +1 in every step; PyTorch's has none.
+        Because the LSTM biases carry no weight decay, initialising the bias to +1 trains identically.
+    init : {"pytorch", "sonnet"}
+        ``pytorch``: PyTorch's defaults (uniform). ``sonnet``: truncated normal with σ = 1/√(in + hidden) for the
+        LSTM (Sonnet ``gated_rnn.py``) and σ = 1/√fan_in for every linear layer, zero biases (Sonnet ``Linear``).
+    """
+
+    def __init__(self, n_place: int, n_hd: int, input_size: int = 3, hidden_size: int = 128,
+                 bottleneck_size: int = 256, dropout: float = 0.5, bottleneck_bias: bool = False,
+                 forget_bias: float = 1.0, init: str = "pytorch"):
+        super().__init__()
+        if init not in INIT_SCHEMES:
+            raise ConfigError(f"expected model.net.init in {INIT_SCHEMES}, got {init!r}")
+        if not 0.0 <= dropout < 1.0:
+            raise ConfigError(f"expected 0 <= dropout < 1, got {dropout}")
+        self.hidden_size, self.forget_bias = hidden_size, forget_bias
+        # Eqs. 3-4: separate maps of the place and head-direction codes, for the cell and the hidden state.
+        self.init_c_pc = nn.Linear(n_place, hidden_size)
+        self.init_c_hd = nn.Linear(n_hd, hidden_size, bias=False)
+        self.init_h_pc = nn.Linear(n_place, hidden_size)
+        self.init_h_hd = nn.Linear(n_hd, hidden_size, bias=False)
+        self.lstm = nn.LSTM(input_size, hidden_size, batch_first=True)
+        self.bottleneck = nn.Linear(hidden_size, bottleneck_size, bias=bottleneck_bias)
+        self.dropout = nn.Dropout(dropout)
+        self.pc_head = nn.Linear(bottleneck_size, n_place)
+        self.hd_head = nn.Linear(bottleneck_size, n_hd)
+        self.reset_parameters(init)
+
+    @torch.no_grad()
+    def reset_parameters(self, init: str = "pytorch") -> None:
+        """(Re)initialise every weight with the named scheme, then add the forget-gate bias."""
+        for m in self.modules():
+            if isinstance(m, (nn.Linear, nn.LSTM)):
+                m.reset_parameters()
+        if init == "sonnet":
+            std = 1.0 / math.sqrt(self.lstm.input_size + self.hidden_size)
+            for name, p in self.lstm.named_parameters():
+                _trunc_normal_(p, std) if name.startswith("weight") else p.zero_()
+            for m in self.modules():
+                if isinstance(m, nn.Linear):
+                    _trunc_normal_(m.weight, 1.0 / math.sqrt(m.in_features))
+                    if m.bias is not None:
+                        m.bias.zero_()
+        h = self.hidden_size
+        # PyTorch gate order is (input, forget, cell, output).
+        self.lstm.bias_ih_l0[h : 2 * h] += self.forget_bias
+
+    def initial_state(self, pc0: torch.Tensor, hd0: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """LSTM state at t = 0 from the codes of the starting pose.
+
+        Parameters
+        ----------
+        pc0 : torch.Tensor of shape (B, N)
+            Place-cell code of the initial position.
+        hd0 : torch.Tensor of shape (B, M)
+            Head-direction code of the initial heading.
+
+        Returns
+        -------
+        h0, c0 : torch.Tensor of shape (B, hidden_size)
+        """
+        h0 = self.init_h_pc(pc0) + self.init_h_hd(hd0)
+        c0 = self.init_c_pc(pc0) + self.init_c_hd(hd0)
+        return h0, c0
+
+    def forward(self, ego_vel: torch.Tensor, pc0: torch.Tensor, hd0: torch.Tensor) -> NetOutput:
+        """Run the network over whole trajectories.
+
+        Parameters
+        ----------
+        ego_vel : torch.Tensor of shape (B, T, input_size)
+            ``[v (m/s), sin ω·dt, cos ω·dt]`` per step.
+        pc0 : torch.Tensor of shape (B, N)
+        hd0 : torch.Tensor of shape (B, M)
+
+        Returns
+        -------
+        NetOutput
+        """
+        h0, c0 = self.initial_state(pc0, hd0)
+        lstm, _ = self.lstm(ego_vel, (h0.unsqueeze(0), c0.unsqueeze(0)))
+        bottleneck = self.bottleneck(lstm)
+        z = self.dropout(bottleneck)
+        # One matmul for both readouts: the heads are small, so a single GEMM saves a pass over z.
+        w = torch.cat([self.pc_head.weight, self.hd_head.weight])
+        b = torch.cat([self.pc_head.bias, self.hd_head.bias])
+        logits = nn.functional.linear(z, w, b)
+        n = self.pc_head.out_features
+        return NetOutput(logits[..., :n], logits[..., n:], bottleneck, lstm)

@@ -1,0 +1,112 @@
+"""Thin LightningModule: targets from the ensembles, the loss, metrics and the optimiser around ``GridCellNet``."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import lightning as L
+import torch
+
+from slgcm.ensembles import HeadDirectionCells, PlaceCells
+from slgcm.loss import DEFAULT_DECAYED, l2_penalty, soft_cross_entropy
+from slgcm.model import GridCellNet, NetOutput
+
+__all__ = ["GridCellModule", "wrap_angle"]
+
+
+def wrap_angle(a: torch.Tensor) -> torch.Tensor:
+    """Wrap angles (rad) to [−π, π)."""
+    return torch.remainder(a + math.pi, 2 * math.pi) - math.pi
+
+
+class GridCellModule(L.LightningModule):
+    """Train a :class:`~slgcm.model.GridCellNet` on place- and head-direction-cell targets.
+
+    Parameters
+    ----------
+    net : GridCellNet
+    place : PlaceCells
+    hd : HeadDirectionCells
+    optimizer : callable
+        ``params -> torch.optim.Optimizer`` (a Hydra ``_partial_``).
+    scheduler : callable or None
+        ``optimizer -> LRScheduler`` (a Hydra ``_partial_``), stepped every ``scheduler_interval``.
+    weight_decay : float
+        L2 coefficient λ of ``λ · Σ ½||w||²`` over ``decayed`` (DeepMind: 1e-5 intended, 0 in effect).
+    decayed : sequence of str
+        Parameter names of ``net`` that carry weight decay.
+    input_noise_std : sequence of 3 float
+        Standard deviation of Gaussian noise added to each input component during training only.
+    decode_k : int
+        The decoded position is the mean of the centres of the ``decode_k`` most probable place cells.
+    scheduler_interval : {"step", "epoch"}
+    run_config : dict or None
+        Resolved run configuration, stored in every checkpoint (``checkpoint["slgcm"]``) for export.
+    """
+
+    def __init__(self, net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, optimizer: Callable,
+                 scheduler: Callable | None = None, weight_decay: float = 0.0,
+                 decayed: Sequence[str] = DEFAULT_DECAYED, input_noise_std: Sequence[float] = (0.0, 0.0, 0.0),
+                 decode_k: int = 3, scheduler_interval: str = "step", run_config: dict | None = None):
+        super().__init__()
+        self.net, self.place, self.hd = net, place, hd
+        self.optimizer_fn, self.scheduler_fn, self.scheduler_interval = optimizer, scheduler, scheduler_interval
+        self.weight_decay, self.decayed, self.decode_k = float(weight_decay), tuple(decayed), int(decode_k)
+        self.register_buffer("input_noise_std", torch.as_tensor(list(input_noise_std), dtype=torch.float32))
+        self.run_config = run_config or {}
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> NetOutput:
+        """Network outputs for a batch (keys ``init_pos``, ``init_hd``, ``ego_vel``)."""
+        vel = batch["ego_vel"]
+        if self.training and bool((self.input_noise_std > 0).any()):
+            vel = vel + torch.randn_like(vel) * self.input_noise_std
+        return self.net(vel, self.place.code(batch["init_pos"]), self.hd.code(batch["init_hd"]))
+
+    def losses(self, batch: dict[str, torch.Tensor], out: NetOutput) -> dict[str, torch.Tensor]:
+        """Place, head-direction and L2 terms, and their sum ``loss`` (nats, mean over batch and time)."""
+        loss_pc = soft_cross_entropy(out.pc_logits, self.place.code(batch["target_pos"]))
+        loss_hd = soft_cross_entropy(out.hd_logits, self.hd.code(batch["target_hd"]))
+        l2 = l2_penalty(self.net, self.weight_decay, self.decayed)
+        return {"loss": loss_pc + loss_hd + l2, "loss_pc": loss_pc, "loss_hd": loss_hd, "l2": l2}
+
+    @torch.no_grad()
+    def decode(self, out: NetOutput) -> tuple[torch.Tensor, torch.Tensor]:
+        """Decoded positions (B, T, 2) in metres and headings (B, T) in radians."""
+        # top-k of logits equals top-k of the softmax, so the softmax is skipped for positions.
+        pos = self.place.decode(out.pc_logits.float(), self.decode_k)
+        hd = self.hd.decode(torch.softmax(out.hd_logits.float(), -1))
+        return pos, hd
+
+    def training_step(self, batch, batch_idx):
+        terms = self.losses(batch, self(batch))
+        self.log_dict({f"train/{k}": v for k, v in terms.items()}, on_step=True, on_epoch=False,
+                      prog_bar=False, batch_size=batch["ego_vel"].shape[0])
+        return terms["loss"]
+
+    def validation_step(self, batch, batch_idx):
+        out = self(batch)
+        terms = self.losses(batch, out)
+        pos, hd = self.decode(out)
+        pos_err = (pos - batch["target_pos"]).norm(dim=-1).mean() * 100.0
+        hd_err = wrap_angle(hd - batch["target_hd"]).abs().mean() * (180.0 / math.pi)
+        metrics = {f"val/{k}": v for k, v in terms.items()}
+        metrics.update({"val/pos_err_cm": pos_err, "val/hd_err_deg": hd_err})
+        self.log_dict(metrics, on_step=False, on_epoch=True, prog_bar=True, sync_dist=True,
+                      batch_size=batch["ego_vel"].shape[0])
+
+    def configure_optimizers(self):
+        optimizer = self.optimizer_fn(self.parameters())
+        if self.scheduler_fn is None:
+            return optimizer
+        return {"optimizer": optimizer,
+                "lr_scheduler": {"scheduler": self.scheduler_fn(optimizer), "interval": self.scheduler_interval}}
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["slgcm"] = {
+            "config": self.run_config,
+            "seed": self.run_config.get("seed"),
+            "n_place": self.place.n_cells,
+            "n_hd": self.hd.n_cells,
+            "extent": self.place.extent.tolist(),
+        }

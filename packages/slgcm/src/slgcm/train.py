@@ -1,0 +1,109 @@
+"""``slgcm-train``: the Hydra application that trains the grid-cell network with Lightning.
+
+Configs are found in this order: ``$SLGCM_CONFIG_DIR``; ``configs/`` next to the installed package (a wheel ships
+a copy as ``slgcm/configs``); the repository's ``configs/`` for an editable install. Hydra's own
+``--config-dir DIR`` adds a directory of user presets on top.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from slgcm.errors import ConfigError, SlgcmError
+
+__all__ = ["config_dir", "train", "main"]
+
+
+def config_dir() -> Path:
+    """Directory holding ``train.yaml`` (see the module docstring for the search order)."""
+    env = os.environ.get("SLGCM_CONFIG_DIR")
+    candidates = [Path(env)] if env else []
+    here = Path(__file__).resolve().parent
+    candidates.append(here / "configs")
+    candidates += [p / "configs" for p in here.parents]
+    for c in candidates:
+        if (c / "train.yaml").is_file():
+            return c
+    raise ConfigError(
+        f"expected configs/train.yaml next to slgcm or in a parent directory, got none above {here}; "
+        "set SLGCM_CONFIG_DIR to the repository's configs/ folder"
+    )
+
+
+def _slgcm_cause(exc: BaseException) -> SlgcmError | None:
+    while exc is not None:
+        if isinstance(exc, SlgcmError):
+            return exc
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def train(cfg: DictConfig) -> float | None:
+    """Train one run described by a composed config; return ``cfg.optimized_metric`` for sweepers.
+
+    The resolved config (with every seed) is stored in each checkpoint and written to the Hydra run directory
+    (``.hydra/config.yaml``); ``ckpt_path=...`` resumes a run where it stopped.
+    """
+    import lightning as L
+    import torch
+    from hydra.utils import instantiate
+
+    from slgcm.build import build_module
+
+    if cfg.get("seed") is None:
+        raise ConfigError("expected an integer seed, got None; set seed=... (0 is fine)")
+    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+    run_config = OmegaConf.to_container(cfg, resolve=True)
+    datamodule = instantiate(cfg.data)
+    m = datamodule.manifest
+    # Provenance of the data, so that export and eval know the trained sequence length and arena.
+    run_config["dataset"] = {"root": str(m.root), "name": m.raw.get("name"), "T": m.T, "dt": m.dt,
+                             "dataset_version": m.raw.get("dataset_version"), "extent": m.extent.tolist()}
+    module = build_module(cfg, datamodule.extent, run_config=run_config)
+    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
+    loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
+    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    for lg in loggers:
+        lg.log_hyperparams(run_config)
+    if cfg.get("ckpt_path") and not Path(cfg.ckpt_path).is_file():
+        raise ConfigError(f"expected ckpt_path to be a checkpoint file, got {cfg.ckpt_path!r} which does not exist")
+    torch.set_float32_matmul_precision("high")
+    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    ckpt_cb = trainer.checkpoint_callback
+    if ckpt_cb is not None and ckpt_cb.dirpath:
+        # ModelCheckpoint only saves at its own intervals; a run that stops between them must still be resumable.
+        trainer.save_checkpoint(Path(ckpt_cb.dirpath) / "last.ckpt")
+    if cfg.get("validate_after_fit") and trainer.limit_val_batches:
+        trainer.validate(module, datamodule=datamodule, verbose=False)
+    metric = trainer.callback_metrics.get(cfg.get("optimized_metric"))
+    return None if metric is None else float(metric)
+
+
+def _task(cfg: DictConfig) -> float | None:
+    try:
+        return train(cfg)
+    except Exception as exc:
+        cause = _slgcm_cause(exc)
+        if cause is None:
+            raise
+        print(f"slgcm-train: error: {cause}", file=sys.stderr)
+        sys.exit(2)
+
+
+def main() -> None:
+    """Console entry point (``slgcm-train [overrides] [-m]``)."""
+    try:
+        path = config_dir()
+    except SlgcmError as exc:
+        print(f"slgcm-train: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    hydra.main(version_base="1.3", config_path=str(path), config_name="train")(_task)()
+
+
+if __name__ == "__main__":
+    main()

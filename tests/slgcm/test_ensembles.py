@@ -1,0 +1,111 @@
+"""Cell ensembles against Eq. 1 and Eq. 2 of Banino et al. 2018, computed independently with NumPy/SciPy."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy import stats
+
+from slgcm.ensembles import HeadDirectionCells, PlaceCells
+from slgcm.errors import ConfigError
+
+EXTENT = [[-3.2, 3.2], [-1.0, 2.0]]
+
+
+def test_place_centres_uniform_in_extent_and_seeded():
+    a = PlaceCells(2000, 0.1, EXTENT, seed=0)
+    b = PlaceCells(2000, 0.1, EXTENT, seed=0)
+    c = PlaceCells(2000, 0.1, EXTENT, seed=1)
+    x, y = a.centres[:, 0].numpy(), a.centres[:, 1].numpy()
+    assert torch.equal(a.centres, b.centres)
+    assert not torch.equal(a.centres, c.centres)
+    assert x.min() >= -3.2 and x.max() <= 3.2 and y.min() >= -1.0 and y.max() <= 2.0
+    # Uniformity: a KS test against U(xmin, xmax) at a lenient level.
+    assert stats.kstest(x, stats.uniform(-3.2, 6.4).cdf).pvalue > 1e-3
+    assert stats.kstest(y, stats.uniform(-1.0, 3.0).cdf).pvalue > 1e-3
+
+
+def test_place_softmax_targets_equal_eq1():
+    pc = PlaceCells(64, 0.3, EXTENT, seed=3)
+    pos = np.random.default_rng(0).uniform(-1, 1, size=(5, 7, 2))
+    got = pc.code(torch.as_tensor(pos, dtype=torch.float32)).numpy()
+    c = pc.centres.numpy().astype(np.float64)
+    d2 = ((pos[..., None, :] - c) ** 2).sum(-1)
+    g = np.exp(-d2 / (2 * 0.3**2))
+    want = g / g.sum(-1, keepdims=True)
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    np.testing.assert_allclose(got.sum(-1), 1.0, atol=1e-6)
+
+
+def test_place_dos_targets_match_sorscher_definition():
+    pc = PlaceCells(50, 0.2, EXTENT, seed=4, targets="dos", surround_scale=2.0)
+    pos = np.random.default_rng(1).uniform(-1, 1, size=(30, 2))
+    got = pc.code(torch.as_tensor(pos, dtype=torch.float32)).numpy()
+    d2 = ((pos[:, None, :] - pc.centres.numpy()) ** 2).sum(-1)
+
+    def sm(v):
+        e = np.exp(v - v.max(-1, keepdims=True))
+        return e / e.sum(-1, keepdims=True)
+
+    raw = sm(-d2 / (2 * 0.04)) - sm(-d2 / (2 * 2.0 * 0.04))
+    raw = raw - raw.min(-1, keepdims=True)
+    want = raw / raw.sum(-1, keepdims=True)
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    assert got.min() >= 0
+
+
+def test_place_onehot_is_nearest_centre():
+    pc = PlaceCells(40, 0.2, EXTENT, seed=5, targets="onehot")
+    pos = np.random.default_rng(2).uniform(-1, 1, size=(100, 2))
+    got = pc.code(torch.as_tensor(pos, dtype=torch.float32)).numpy()
+    nearest = np.argmin(np.linalg.norm(pos[:, None] - pc.centres.numpy(), axis=-1), axis=-1)
+    np.testing.assert_array_equal(got.argmax(-1), nearest)
+    np.testing.assert_array_equal(got.sum(-1), 1.0)
+
+
+def test_sigma_scales_with_arena_side():
+    pc = PlaceCells(8, 0.01, [[-3.2, 3.2], [-3.2, 3.2]], seed=0, sigma_ref_side_m=2.2)
+    assert pc.sigma_m == pytest.approx(0.01 * 6.4 / 2.2)
+
+
+def test_hd_targets_equal_eq2_von_mises_posterior():
+    hd = HeadDirectionCells(12, 20.0, seed=8)
+    mu = hd.directions.numpy()
+    assert mu.min() >= -math.pi and mu.max() < math.pi
+    theta = np.random.default_rng(3).uniform(-math.pi, math.pi, size=(4, 9))
+    got = hd.code(torch.as_tensor(theta, dtype=torch.float32)).numpy()
+    # Independent: the von Mises densities from SciPy, normalised over the cells.
+    dens = stats.vonmises.pdf(theta[..., None], 20.0, loc=mu)
+    np.testing.assert_allclose(got, dens / dens.sum(-1, keepdims=True), atol=1e-5)
+
+
+def test_place_and_hd_draws_are_independent_streams():
+    pc, hd = PlaceCells(6, 0.1, [[0, 1], [0, 1]], seed=0), HeadDirectionCells(12, 20.0, seed=0)
+    first_uniforms = (hd.directions.numpy() + math.pi) / (2 * math.pi)
+    assert not np.allclose(np.sort(first_uniforms[:12]), np.sort(pc.centres.numpy().ravel()[:12]))
+
+
+def test_decoders():
+    pc = PlaceCells(4, 0.1, [[0, 1], [0, 1]], seed=0)
+    pc.centres.copy_(torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
+    probs = torch.tensor([[0.5, 0.3, 0.15, 0.05]])
+    np.testing.assert_allclose(pc.decode(probs, k=2).numpy(), [[0.5, 0.0]])
+    np.testing.assert_allclose(pc.decode(probs, k=3).numpy(), [[1 / 3, 1 / 3]], atol=1e-6)
+    hd = HeadDirectionCells(2, 1.0, seed=0)
+    hd.directions.copy_(torch.tensor([3.0, -3.0]))
+    # The circular mean of +3 and -3 rad with equal weights is pi, not 0.
+    assert abs(abs(hd.decode(torch.tensor([0.5, 0.5])).item()) - math.pi) < 1e-5
+
+
+@pytest.mark.parametrize("kwargs", [dict(targets="gauss"), dict(sigma_m=0.0), dict(n_cells=0)])
+def test_bad_place_config_raises(kwargs):
+    args = dict(n_cells=4, sigma_m=0.1, extent=EXTENT, seed=0) | kwargs
+    with pytest.raises(ConfigError, match="expected"):
+        PlaceCells(**args)
+
+
+def test_seed_none_rejected_and_seed_zero_works():
+    with pytest.raises(ConfigError, match="seed"):
+        HeadDirectionCells(12, 20.0, seed=None)
+    assert HeadDirectionCells(12, 20.0, seed=0).seed == 0

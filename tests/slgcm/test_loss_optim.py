@@ -1,0 +1,91 @@
+"""Loss against a hand computation; TF1 RMSProp against a direct NumPy transcription of its update."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from slgcm.errors import ConfigError
+from slgcm.loss import l2_penalty, soft_cross_entropy
+from slgcm.model import GridCellNet
+from slgcm.optim import TFRMSProp
+
+
+def test_soft_cross_entropy_by_hand():
+    z = torch.tensor([[0.0, math.log(2.0), math.log(3.0)], [1.0, 1.0, 1.0]])
+    t = torch.tensor([[0.5, 0.5, 0.0], [0.2, 0.3, 0.5]])
+    # Row 1: softmax = (1, 2, 3) / 6; CE = -(0.5 ln(1/6) + 0.5 ln(2/6)). Row 2: uniform, CE = ln 3.
+    row1 = -(0.5 * math.log(1 / 6) + 0.5 * math.log(2 / 6))
+    assert soft_cross_entropy(z, t).item() == pytest.approx((row1 + math.log(3)) / 2, rel=1e-6)
+
+
+def test_soft_cross_entropy_gradient_is_softmax_minus_target():
+    rng = np.random.default_rng(0)
+    z = torch.tensor(rng.normal(size=(4, 3, 7)), requires_grad=True)
+    t = torch.tensor(rng.dirichlet(np.ones(7), size=(4, 3)))
+    soft_cross_entropy(z, t).backward()
+    zn = z.detach().numpy()
+    p = np.exp(zn) / np.exp(zn).sum(-1, keepdims=True)
+    np.testing.assert_allclose(z.grad.numpy(), (p - t.numpy()) / 12, atol=1e-6)
+
+
+def test_l2_penalty_only_on_named_weights():
+    torch.manual_seed(0)
+    net = GridCellNet(5, 3, hidden_size=4, bottleneck_size=6)
+    want = 1e-3 * 0.5 * sum(float((w.detach().double() ** 2).sum())
+                            for w in (net.bottleneck.weight, net.pc_head.weight, net.hd_head.weight))
+    assert l2_penalty(net, 1e-3).item() == pytest.approx(want, rel=1e-5)
+    l2_penalty(net, 1e-3).backward()
+    assert net.lstm.weight_ih_l0.grad is None and net.pc_head.bias.grad is None
+    np.testing.assert_allclose(net.pc_head.weight.grad.numpy(), 1e-3 * net.pc_head.weight.detach().numpy(),
+                               rtol=1e-5)
+    with pytest.raises(ConfigError, match="unknown"):
+        l2_penalty(net, 1e-3, ["bottleneck.bias"])
+
+
+def _tf_rmsprop_numpy(w, grads, lr, rho, mu, eps):
+    """TF 1.x training_ops ApplyRMSProp, transcribed: ms starts at 1, mom at 0."""
+    ms, mom = np.ones_like(w), np.zeros_like(w)
+    for g in grads:
+        ms = rho * ms + (1 - rho) * g * g
+        mom = mu * mom + lr * g / np.sqrt(ms + eps)
+        w = w - mom
+    return w
+
+
+def test_tf_rmsprop_matches_numpy_transcription():
+    rng = np.random.default_rng(0)
+    w0 = rng.normal(size=(3, 4))
+    grads = [rng.normal(scale=s, size=(3, 4)) for s in (1.0, 1e-3, 0.5, 1e-5, 2.0, 0.1)]
+    p = torch.nn.Parameter(torch.tensor(w0))
+    opt = TFRMSProp([p], lr=1e-2, decay=0.9, momentum=0.9, eps=1e-10)
+    for g in grads:
+        p.grad = torch.tensor(g)
+        opt.step()
+    want = _tf_rmsprop_numpy(w0, grads, 1e-2, 0.9, 0.9, 1e-10)
+    np.testing.assert_allclose(p.detach().numpy(), want, rtol=1e-12, atol=1e-14)
+    # torch's RMSprop (ms from 0, eps outside the sqrt) gives a different trajectory: the test can tell.
+    q = torch.nn.Parameter(torch.tensor(w0))
+    ref = torch.optim.RMSprop([q], lr=1e-2, alpha=0.9, momentum=0.9, eps=1e-10)
+    for g in grads:
+        q.grad = torch.tensor(g)
+        ref.step()
+    assert np.abs(q.detach().numpy() - want).max() > 1e-3
+
+
+def test_tf_rmsprop_with_value_clipping_steps_like_scaled_sign():
+    """Under clip 1e-5 and ms≈1 (warm-up), the first step is lr·clip(g)/sqrt(0.9 + 0.1 g²) per element."""
+    w0 = np.zeros(4)
+    g = np.array([1.0, -3.0, 5e-6, -2e-6])
+    p = torch.nn.Parameter(torch.tensor(w0))
+    p.grad = torch.tensor(g)
+    torch.nn.utils.clip_grad_value_([p], 1e-5)
+    TFRMSProp([p], lr=0.1).step()
+    gc = np.clip(g, -1e-5, 1e-5)
+    np.testing.assert_allclose(p.detach().numpy(), -0.1 * gc / np.sqrt(0.9 + 0.1 * gc**2 + 1e-10), rtol=1e-12)
+
+
+def test_tf_rmsprop_bad_hyperparameters():
+    with pytest.raises(ConfigError, match="expected lr > 0"):
+        TFRMSProp([torch.nn.Parameter(torch.zeros(1))], lr=0.0)

@@ -1,0 +1,143 @@
+"""Training end to end: the console script, a two-point sweep, reproducibility, resume and overfitting."""
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from slgcm.train import train
+
+BIN = Path(sys.executable).parent
+FAST = ["trainer.enable_progress_bar=false", "callbacks.activation_snapshots.every_n_steps=null"]
+
+
+def _rows(run_dir):
+    with open(Path(run_dir) / "csv" / "metrics.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def _train_losses(run_dir):
+    return {int(r["step"]): float(r["train/loss"]) for r in _rows(run_dir) if r.get("train/loss")}
+
+
+def _run(args, cwd, **kw):
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    return subprocess.run([str(BIN / "slgcm-train"), *args], cwd=cwd, capture_output=True, text=True, env=env,
+                          timeout=300, **kw)
+
+
+def test_slgcm_train_smoke_console_script(dataset_parquet, tmp_path):
+    run = tmp_path / "run"
+    p = _run(["experiment=smoke", f"data.root={dataset_parquet}", f"hydra.run.dir={run}"], cwd=tmp_path)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert (run / "checkpoints" / "last.ckpt").is_file()
+    assert (run / "checkpoints" / "step_00000020.ckpt").is_file()
+    cfg = yaml.safe_load((run / ".hydra" / "config.yaml").read_text())
+    assert cfg["seed"] == 0 and cfg["trainer"]["max_steps"] == 20
+    losses = _train_losses(run)
+    assert max(losses) == 19 and all(np.isfinite(list(losses.values())))
+    val = [r for r in _rows(run) if r.get("val/pos_err_cm")]
+    assert val and 0 < float(val[-1]["val/pos_err_cm"]) < 300  # arena diagonal is 283 cm
+    snaps = sorted((run / "snapshots").glob("step_*.npz"))
+    assert [s.name for s in snaps] == ["step_00000000.npz", "step_00000010.npz", "step_00000020.npz"]
+    with np.load(snaps[-1]) as z:
+        assert z["activations"].shape == (16, 20, 32) and int(z["global_step"]) == 20
+    ckpt = torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)
+    assert ckpt["slgcm"]["seed"] == 0
+    assert ckpt["state_dict"]["place.centres"].shape == (32, 2)
+    assert not list(tmp_path.glob("outputs"))
+
+
+def test_two_point_multirun_sweep(dataset_parquet, tmp_path):
+    sweep = tmp_path / "sweep"
+    p = _run(["-m", "experiment=smoke", f"data.root={dataset_parquet}", "optim.lr=1e-3,3e-2",
+              f"hydra.sweep.dir={sweep}", "trainer.max_steps=10", "trainer.log_every_n_steps=1", *FAST],
+             cwd=tmp_path)
+    assert p.returncode == 0, p.stderr[-2000:]
+    lrs = []
+    for job in ("0", "1"):
+        assert (sweep / job / "checkpoints" / "last.ckpt").is_file()
+        lrs.append(yaml.safe_load((sweep / job / ".hydra" / "config.yaml").read_text())["optim"]["lr"])
+    assert lrs == [1e-3, 3e-2]
+    a, b = _train_losses(sweep / "0"), _train_losses(sweep / "1")
+    # Same seed and data: the same loss before the first update, then the learning rates act.
+    assert a[0] == b[0] and a[9] != b[9]
+
+
+def test_bad_input_gives_one_line_and_nonzero_exit(tmp_path):
+    p = _run(["experiment=smoke", f"data.root={tmp_path / 'missing'}", f"hydra.run.dir={tmp_path / 'r'}"],
+             cwd=tmp_path)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    lines = [x for x in p.stderr.splitlines() if x.startswith("slgcm-train: error:")]
+    assert len(lines) == 1 and "expected a dataset directory" in lines[0]
+
+
+def test_same_seed_same_first_100_losses(compose_cfg, dataset_parquet, tmp_path):
+    def run(seed, out):
+        cfg = compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", f"seed={seed}", *FAST,
+                          "trainer.max_steps=100", "trainer.log_every_n_steps=1", "trainer.limit_val_batches=0",
+                          "validate_after_fit=false", f"paths.output_dir={tmp_path / out}")
+        train(cfg)
+        return _train_losses(tmp_path / out)
+
+    a, b, c = run(0, "a"), run(0, "b"), run(1, "c")
+    assert sorted(a) == list(range(100))
+    assert [a[i] for i in range(100)] == [b[i] for i in range(100)]
+    assert a[0] != c[0]
+
+
+def test_resume_from_checkpoint_continues(compose_cfg, dataset_parquet, tmp_path):
+    common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.limit_val_batches=0",
+              "validate_after_fit=false", "trainer.log_every_n_steps=1"]
+    train(compose_cfg(*common, "trainer.max_steps=12", f"paths.output_dir={tmp_path / 'first'}"))
+    last = tmp_path / "first" / "checkpoints" / "last.ckpt"
+    before = torch.load(last, weights_only=False)
+    assert before["global_step"] == 12
+    train(compose_cfg(*common, "trainer.max_steps=24", f"ckpt_path={last}", f"paths.output_dir={tmp_path / 'second'}"))
+    after = torch.load(tmp_path / "second" / "checkpoints" / "last.ckpt", weights_only=False)
+    assert after["global_step"] == 24
+    # Adam's step counter carried over: 12 restored + 12 new updates.
+    assert int(next(iter(after["optimizer_states"][0]["state"].values()))["step"]) == 24
+    assert sorted(_train_losses(tmp_path / "second")) == list(range(12, 24))
+    w0 = before["state_dict"]["net.pc_head.weight"]
+    assert not torch.equal(w0, after["state_dict"]["net.pc_head.weight"])
+    assert torch.equal(before["state_dict"]["place.centres"], after["state_dict"]["place.centres"])
+
+
+@pytest.mark.slow
+def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
+    """16 training trajectories in one full batch: the KL divergence to the targets falls at least 4-fold."""
+    from slgcm.build import build_parts
+    from slgcm.dataset import read_manifest, read_shard
+
+    root = make_dataset(n_train_shards=1, n_eval_shards=1, per_shard=16, T=20)
+    cfg = compose_cfg("experiment=smoke", f"data.root={root}", *FAST, "trainer.max_steps=300", "optim.lr=1e-2",
+                      "data.batch_size=16", "model.net.dropout=0.0", "cells.place.sigma_m=0.3",
+                      "trainer.log_every_n_steps=1", "trainer.limit_val_batches=0", "validate_after_fit=false")
+    train(cfg)
+    rows = {int(r["step"]): r for r in _rows(tmp_path / "run") if r.get("train/loss")}
+    # Entropy of the targets, computed independently from the centres (Eq. 1), bounds the CE from below.
+    m = read_manifest(root)
+    place, hd, _ = build_parts(cfg, m.extent)
+    x = read_shard(m, m.split_shards("train")[0], ("target_pos", "target_hd"))
+
+    def entropy(p):
+        p = p.astype(np.float64)
+        return float(-(p * np.log(np.clip(p, 1e-300, None))).sum(-1).mean())
+
+    c = place.centres.numpy().astype(np.float64)
+    d2 = ((x["target_pos"][..., None, :].astype(np.float64) - c) ** 2).sum(-1)
+    g = np.exp(-(d2 - d2.min(-1, keepdims=True)) / (2 * 0.3**2))
+    h_pc = entropy(g / g.sum(-1, keepdims=True))
+    h_hd = entropy(hd.code(torch.as_tensor(x["target_hd"])).numpy())
+    kl0 = float(rows[0]["train/loss_pc"]) - h_pc + float(rows[0]["train/loss_hd"]) - h_hd
+    kl1 = float(rows[299]["train/loss_pc"]) - h_pc + float(rows[299]["train/loss_hd"]) - h_hd
+    assert kl0 > 0 and kl1 > -1e-4
+    assert kl1 < kl0 / 4, (kl0, kl1)
