@@ -20,10 +20,13 @@ def test_check_env_passes(kwargs):
 def test_registered_id_truncates_after_100_steps():
     env = gym.make(trajgen.ENV_ID, backend="kinematic")
     env.reset(seed=0)
-    for t in range(100):
+    steps = 0
+    truncated = False
+    while not truncated:
         _, reward, terminated, truncated, _ = env.step(3)
+        steps += 1
         assert reward == 0.0 and not terminated
-    assert truncated and t == 99
+    assert steps == 100
 
 
 def _rollout(env, seed, actions):
