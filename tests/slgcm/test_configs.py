@@ -1,0 +1,66 @@
+"""The real Hydra configs compose, every preset instantiates, and the common overrides do what users expect."""
+
+import lightning as L
+import pytest
+from hydra.utils import instantiate
+
+from slgcm.build import build_module
+from slgcm.ensembles import PlaceCells
+from slgcm.errors import ConfigError
+from slgcm.optim import TFRMSProp
+from slgcm.train import config_dir, train
+
+PRESETS = ["smoke", "fast", "paper", "banino"]
+
+
+def test_config_dir_is_the_repository_configs():
+    d = config_dir()
+    assert (d / "train.yaml").is_file() and (d / "experiment" / "smoke.yaml").is_file()
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_every_preset_instantiates(compose_cfg, dataset_parquet, preset):
+    cfg = compose_cfg(f"experiment={preset}", f"data.root={dataset_parquet}")
+    assert cfg.seed is not None
+    dm = instantiate(cfg.data)
+    module = build_module(cfg, dm.extent)
+    trainer = instantiate(cfg.trainer, logger=False, callbacks=[instantiate(c) for c in cfg.callbacks.values()])
+    assert isinstance(trainer, L.Trainer)
+    opt = module.configure_optimizers()
+    opt = opt["optimizer"] if isinstance(opt, dict) else opt
+    assert opt.param_groups[0]["lr"] == cfg.optim.lr
+    assert isinstance(module.place, PlaceCells) and module.place.extent.shape == (2, 2)
+
+
+def test_banino_preset_is_deepmind_defaults_scaled_to_the_arena(compose_cfg, dataset_parquet):
+    cfg = compose_cfg("experiment=banino", f"data.root={dataset_parquet}")
+    dm = instantiate(cfg.data)
+    module = build_module(cfg, dm.extent)
+    opt = module.configure_optimizers()
+    assert isinstance(opt, TFRMSProp)
+    g = opt.param_groups[0]
+    assert (g["lr"], g["momentum"], g["decay"], g["eps"], g["initial_ms"]) == (1e-5, 0.9, 0.9, 1e-10, 1.0)
+    assert cfg.trainer.gradient_clip_val == 1e-5 and cfg.trainer.gradient_clip_algorithm == "value"
+    assert cfg.data.batch_size == 10 and module.place.n_cells == 256 and module.hd.n_cells == 12
+    # the fixture arena is 2 m: sigma 0.01 m in a 2.2 m box becomes 0.01 * 2 / 2.2
+    assert module.place.sigma_m == pytest.approx(0.01 * 2.0 / 2.2)
+    assert module.hd.kappa == 20.0 and module.net.hidden_size == 128 and module.net.bottleneck.out_features == 256
+    assert module.net.bottleneck.bias is None and module.net.dropout.p == 0.5
+    paper = compose_cfg("experiment=paper", f"data.root={dataset_parquet}")
+    assert paper.trainer.max_epochs == 124 and paper.trainer.max_steps == -1
+
+
+def test_common_overrides(compose_cfg, dataset_parquet):
+    cfg = compose_cfg(f"data.root={dataset_parquet}", "optim.lr=0.02", "trainer.max_steps=7", "seed=0",
+                      "trainer.accelerator=cpu", "optim=rmsprop_tf", "cells=dos", "scheduler=cosine")
+    assert cfg.optim.lr == 0.02 and cfg.trainer.max_steps == 7 and cfg.seed == 0 and cfg.data.seed == 0
+    assert cfg.cells.place.seed == 0 and cfg.cells.place.targets == "dos"
+    module = build_module(cfg, [[-1, 1], [-1, 1]])
+    conf = module.configure_optimizers()
+    assert conf["lr_scheduler"]["scheduler"].T_max == 7 and conf["optimizer"].param_groups[0]["lr"] == 0.02
+
+
+def test_seed_none_is_refused(compose_cfg, dataset_parquet):
+    cfg = compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", "seed=null")
+    with pytest.raises(ConfigError, match="seed"):
+        train(cfg)

@@ -1,0 +1,161 @@
+"""slgcm-export keys, shapes and values in the three formats; slgcm-eval tables, also on longer trajectories."""
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import torch
+
+from slgcm.build import load_checkpoint
+from slgcm.datamodule import TrajectoryDataModule
+from slgcm.dataset import read_manifest
+from slgcm.errors import CheckpointError
+from slgcm.evaluate import evaluate
+from slgcm.export import export_activations
+from slgcm.train import train
+
+BIN = Path(sys.executable).parent
+PER_STEP = {"activations": 32, "lstm": 16, "positions": 2, "decoded_positions": 2}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, dataset_parquet):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from slgcm.train import config_dir
+
+    out = tmp_path_factory.mktemp("trained")
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=["experiment=smoke", f"data.root={dataset_parquet}", f"paths.output_dir={out}",
+                                          "callbacks.activation_snapshots.every_n_steps=null", "seed=7"])
+    GlobalHydra.instance().clear()
+    train(cfg)
+    return out / "checkpoints" / "last.ckpt"
+
+
+def _read(path):
+    if path.suffix == ".h5":
+        with h5py.File(path) as f:
+            d = {k: f[k][()] for k in f}
+        d["config"] = d["config"].decode() if isinstance(d["config"], bytes) else d["config"]
+        return d
+    if path.suffix == ".npz":
+        with np.load(path) as z:
+            d = {k: z[k] for k in z.files}
+        d["config"] = str(d["config"])
+        return d
+    t = pq.read_table(path)
+    n, meta = len(t), {k.decode(): v.decode() for k, v in t.schema.metadata.items()}
+    d = {}
+    for name in t.column_names:
+        col = t.column(name).combine_chunks()
+        while pa.types.is_fixed_size_list(col.type):
+            col = col.flatten()
+        d[name] = col.to_numpy(zero_copy_only=False).reshape(n, *([-1] if name not in ("traj_id", "init_headings") else []))
+    d["config"] = meta["config"]
+    d["extent"] = np.array(json.loads(meta["extent"]))
+    d["seed"] = int(meta["seed"])
+    return d
+
+
+@pytest.mark.parametrize("suffix", [".h5", ".npz", ".parquet"])
+def test_export_keys_shapes_and_values(trained, dataset_parquet, tmp_path, suffix):
+    out = export_activations(trained, dataset_parquet, tmp_path / f"acts{suffix}", batch_size=5)
+    assert out.is_file() and not list(tmp_path.glob(".*tmp*"))
+    d = _read(out)
+    n, T = 16, 20
+    if suffix == ".parquet":
+        for k, u in PER_STEP.items():
+            d[k] = d[k].reshape(n, T, u)
+        for k in ("headings", "decoded_headings"):
+            d[k] = d[k].reshape(n, T)
+    for k, u in PER_STEP.items():
+        assert d[k].shape == (n, T, u), k
+    assert d["headings"].shape == d["decoded_headings"].shape == (n, T)
+    eval_data = TrajectoryDataModule(str(dataset_parquet)).load_split("eval")
+    np.testing.assert_array_equal(d["positions"], eval_data["target_pos"])
+    np.testing.assert_array_equal(d["headings"], eval_data["target_hd"])
+    np.testing.assert_array_equal(d["extent"], [[-1.0, 1.0], [-1.0, 1.0]])
+    assert json.loads(d["config"])["seed"] == 7 and int(d["seed"]) == 7
+    # Independent check: the linear layer has no bias, so activations = lstm @ W^T.
+    w = torch.load(trained, weights_only=False)["state_dict"]["net.bottleneck.weight"].numpy()
+    np.testing.assert_allclose(d["activations"], d["lstm"] @ w.T, atol=1e-5)
+    assert np.all(np.abs(d["decoded_positions"]) <= 1.0) and np.all(np.abs(d["decoded_headings"]) <= math.pi)
+    if suffix != ".parquet":
+        state = torch.load(trained, weights_only=False)["state_dict"]
+        np.testing.assert_allclose(d["place_cell_centres"], state["place.centres"].numpy())
+        np.testing.assert_allclose(d["hd_directions"], state["hd.directions"].numpy())
+        np.testing.assert_array_equal(d["traj_id"], np.arange(32, 48))
+
+
+def test_export_is_independent_of_the_block_size(trained, dataset_parquet, tmp_path):
+    a = _read(export_activations(trained, dataset_parquet, tmp_path / "a.h5", batch_size=3))
+    b = _read(export_activations(trained, dataset_parquet, tmp_path / "b.h5", batch_size=500))
+    np.testing.assert_allclose(a["activations"], b["activations"], atol=1e-6)
+    c = _read(export_activations(trained, dataset_parquet, tmp_path / "c.h5", max_trajectories=5))
+    assert c["activations"].shape[0] == 5
+
+
+def test_eval_matches_the_export_and_flags_longer_trajectories(trained, make_dataset, tmp_path):
+    longer = make_dataset("long", T=40, per_shard=8)
+    res = evaluate(trained, longer)
+    assert res.trained_T == 20 and len(res.pos_err_cm) == 40 and res.n == 8
+    d = _read(export_activations(trained, longer, tmp_path / "l.npz"))
+    err = np.linalg.norm(d["decoded_positions"] - d["positions"], axis=-1).mean(0) * 100
+    np.testing.assert_allclose(res.pos_err_cm, err, rtol=1e-5)
+    s = res.summary()
+    assert set(s) == {"pos_err_cm", "hd_err_deg", "pos_err_cm_beyond", "hd_err_deg_beyond"}
+    assert s["pos_err_cm"] == pytest.approx(err[:20].mean(), rel=1e-5)
+
+
+def test_cli_export_and_eval(trained, dataset_h5, tmp_path):
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    p = subprocess.run([str(BIN / "slgcm-export"), str(trained), "--data", str(dataset_h5), "--split", "eval",
+                        "--out", str(tmp_path / "acts.h5")], capture_output=True, text=True, env=env)
+    assert p.returncode == 0, p.stderr
+    with h5py.File(tmp_path / "acts.h5") as f:
+        assert f["activations"].shape == (16, 20, 32)
+    p = subprocess.run([str(BIN / "slgcm-eval"), str(trained), "--data", str(dataset_h5), "--out",
+                        str(tmp_path / "ev")], capture_output=True, text=True, env=env)
+    assert p.returncode == 0, p.stderr
+    rows = list(csv.DictReader(open(tmp_path / "ev" / "decoding_error.csv")))
+    assert len(rows) == 20 and rows[0]["beyond_training"] == "0"
+    assert "pos_err_cm:" in p.stdout
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["missing.ckpt", "--data", "."], "expected a checkpoint file"),
+    (["{ckpt}", "--data", "{tmp}/nodata"], "expected a dataset directory"),
+    (["{ckpt}", "--data", "{data}", "--out", "{tmp}/acts.txt"], "expected an output ending in"),
+    (["{ckpt}", "--data", "{data}", "--split", "test"], "expected split 'test'"),
+])
+def test_cli_bad_input_one_line(trained, dataset_parquet, tmp_path, args, msg):
+    args = [a.format(ckpt=trained, tmp=tmp_path, data=dataset_parquet) for a in args]
+    p = subprocess.run([str(BIN / "slgcm-export"), *args], capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    assert p.stderr.strip().count("\n") == 0 and msg in p.stderr
+
+
+def test_not_a_checkpoint(tmp_path):
+    bad = tmp_path / "x.ckpt"
+    torch.save({"state_dict": {}}, bad)
+    with pytest.raises(CheckpointError, match="slgcm"):
+        load_checkpoint(bad)
+
+
+def test_loaded_network_reproduces_the_manifest_arena(trained, dataset_parquet):
+    loaded = load_checkpoint(trained)
+    np.testing.assert_allclose(loaded.place.extent.numpy(), read_manifest(dataset_parquet).extent)
+    assert loaded.seed == 7 and loaded.global_step == 20 and not loaded.net.training
