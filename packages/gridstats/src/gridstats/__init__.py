@@ -1,2 +1,38 @@
-"""Spatial-tuning scores (placeholder until issue 3 lands)."""
+"""gridstats: fast, NaN-aware spatial-tuning scores for any activations array.
+
+Array functions are batched over units (leading axes broadcast) and take their options keyword-only.
+See ``docs/gridstats.md`` for every definition and convention.
+"""
+
+from ._validation import GridstatsInputError, GridstatsWarning
+from .autocorr import autocorrelograms
+from .fields import border_scores, field_labels, spatial_coherence
+from .gridness import grid_scores, ring_correlations, sac_peaks
+from .headdirection import hd_scores
+from .information import spatial_information
+from .ratemaps import ratemaps, smooth_maps
+from .shuffle import null_thresholds, shuffle_thresholds
+from .table import Thresholds, classify, score
+
 __version__ = "0.1.0"
+
+__all__ = [
+    "GridstatsInputError",
+    "GridstatsWarning",
+    "Thresholds",
+    "autocorrelograms",
+    "border_scores",
+    "classify",
+    "field_labels",
+    "grid_scores",
+    "hd_scores",
+    "null_thresholds",
+    "ratemaps",
+    "ring_correlations",
+    "sac_peaks",
+    "score",
+    "shuffle_thresholds",
+    "smooth_maps",
+    "spatial_coherence",
+    "spatial_information",
+]

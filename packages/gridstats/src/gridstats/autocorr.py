@@ -1,0 +1,149 @@
+"""Spatial autocorrelograms (SACs): Pearson correlation of a map with each shifted copy of itself.
+
+All units are done at once with batched real FFTs: each of the six sums in the Pearson formula for
+every shift is a cross-correlation of the map, its square or its visited-bin mask.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft as sfft
+
+from ._validation import GridstatsInputError, check_maps, warn
+
+__all__ = ["autocorrelograms"]
+
+
+
+def batch_size(M):
+    """Maps per batch for (M, M) arrays: about 1 MB of float64 per temporary.
+
+    Measured on the 2-core reference machine: at 32 x 32 maps, batches of ~32 run 3-10 times faster than
+    batches of 256, because the dozen temporaries of a batch then stay in cache.
+    """
+    return int(max(4, min(64, 150_000 // (M * M))))
+# An overlap whose variance is below this fraction of the map's variance counts as constant. The FFT sums
+# carry rounding errors ~1e-13 of the map's total power, so a smaller bound would turn noise into +-1.
+_VAR_TOL = 1e-8
+
+
+def _fft(x, P, workers):
+    """Zero-padded 2-D real FFT, one axis at a time so the all-zero padding rows are never transformed."""
+    a = sfft.rfft(x, n=P[1], axis=-1, workers=workers)
+    return sfft.fft(a, n=P[0], axis=-2, workers=workers, overwrite_x=True)
+
+
+def _xcorr(fa, fb, shape, P, workers):
+    """sum_x a(x) b(x + s) for every shift s, from the spectra of a and b, cropped to the (2ny-1, 2nx-1) grid."""
+    ny, nx = shape
+    c = sfft.irfft2(np.conj(fa) * fb, s=P, axes=(-2, -1), workers=workers)
+    # Shifts -(n-1)..(n-1) sit at the two ends of the circular result; move them into one centred block.
+    out = np.empty(c.shape[:-2] + (2 * ny - 1, 2 * nx - 1))
+    out[..., : ny - 1, : nx - 1] = c[..., P[0] - (ny - 1) :, P[1] - (nx - 1) :]
+    out[..., : ny - 1, nx - 1 :] = c[..., P[0] - (ny - 1) :, :nx]
+    out[..., ny - 1 :, : nx - 1] = c[..., :ny, P[1] - (nx - 1) :]
+    out[..., ny - 1 :, nx - 1 :] = c[..., :ny, :nx]
+    return out
+
+
+def _flip(x):
+    """Value at shift -s for every shift s (the centred grid is symmetric about its middle)."""
+    return x[..., ::-1, ::-1]
+
+
+def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
+    """SACs of a (B, ny, nx) batch with validity mask ``valid``; see :func:`autocorrelograms`."""
+    if nan_mode == "zero":
+        maps = np.where(valid, maps, 0.0)
+        valid = np.ones_like(valid)
+    shared_mask = bool((valid == valid[:1]).all())
+    B, ny, nx = maps.shape
+    P = (sfft.next_fast_len(2 * ny - 1, real=True), sfft.next_fast_len(2 * nx - 1, real=True))
+    v = valid.astype(np.float64)
+    nvalid = v.sum(axis=(-2, -1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(valid, maps, 0.0).sum(axis=(-2, -1)) / nvalid
+        f = np.where(valid, maps - mean[:, None, None], 0.0)
+        sd = np.sqrt((f * f).sum(axis=(-2, -1)) / nvalid)
+        # Scale each map to unit variance so that one absolute tolerance fits every map.
+        f = f / np.where(sd > 0, sd, 1.0)[:, None, None]
+    fv = _fft(v[:1] if shared_mask else v, P, workers)
+    f1 = _fft(f, P, workers)
+    f2 = _fft(f * f, P, workers)
+    n = np.rint(_xcorr(fv, fv, (ny, nx), P, workers))
+    s1 = _xcorr(f1, fv, (ny, nx), P, workers)  # sum f(x) v(x+s)
+    s11 = _xcorr(f2, fv, (ny, nx), P, workers)
+    s12 = _xcorr(f1, f1, (ny, nx), P, workers)
+    s2, s22 = _flip(s1), _flip(s11)  # sum v(x) f(x+s) = (sum f(y) v(y-s))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        va = n * s11 - s1 * s1
+        vb = n * s22 - s2 * s2
+        r = (n * s12 - s1 * s2) / np.sqrt(va * vb)
+    tol = _VAR_TOL * n * n
+    bad = (n < min_overlap) | (va <= tol) | (vb <= tol) | ~(sd > 0)[:, None, None]
+    r[bad] = np.nan
+    # Rounding can push |r| a hair past 1 on perfectly correlated overlaps.
+    r = np.clip(r, -1.0, 1.0)
+    if nan_mode == "zero":
+        r[np.isnan(r) & (sd > 0)[:, None, None]] = 0.0
+    return r
+
+
+def autocorrelograms(ratemaps, *, nan_mode: str = "exclude", min_overlap: int = 2):
+    """Spatial autocorrelogram of each map.
+
+    Parameters
+    ----------
+    ratemaps : (..., ny, nx) float array
+        Maps with NaN at unvisited bins; leading axes (units, ...) are kept.
+    nan_mode : {"exclude", "zero"}, keyword-only
+        ``"exclude"`` (default): unvisited bins are left out of every overlap, so each value is the
+        Pearson correlation over the pairs of bins that are both visited. ``"zero"``: NaN bins are read
+        as visited bins of value 0 and undefined shifts are set to 0, which is what DeepMind's
+        ``scores.py`` (Banino et al. 2018) computes.
+    min_overlap : int, bins, keyword-only
+        Shifts with fewer overlapping visited bin pairs are undefined. Default 2, the least a
+        correlation needs.
+
+    Returns
+    -------
+    sac : (..., 2 ny - 1, 2 nx - 1) float64 array
+        ``sac[..., ny - 1 + dy, nx - 1 + dx]`` is the correlation of ``map[y, x]`` with
+        ``map[y + dy, x + dx]`` (shift in bins, row = y). The centre is 1. The SAC is point-symmetric.
+        Undefined shifts (too small an overlap, or a constant overlap) are NaN with ``"exclude"`` and 0
+        with ``"zero"``. Empty, constant or all-NaN maps give an all-NaN SAC (one warning).
+
+    Notes
+    -----
+    For a shift s with overlap O(s) of n visited pairs,
+    ``r(s) = (n Σ ab − Σ a Σ b) / sqrt((n Σ a² − (Σ a)²)(n Σ b² − (Σ b)²))`` with ``a = f(x)``,
+    ``b = f(x + s)``, ``x ∈ O(s)``. The six sums are computed for all shifts by FFT cross-correlation of
+    the map, its square and its mask; an overlap whose variance is below 1e-8 of the map's variance
+    counts as constant.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> m = np.array([[0.0, 1.0], [2.0, 4.0]])
+    >>> sac = autocorrelograms(m)
+    >>> sac.shape, float(sac[1, 1])
+    ((3, 3), 1.0)
+    """
+    if nan_mode not in ("exclude", "zero"):
+        raise GridstatsInputError(f"expected nan_mode 'exclude' or 'zero', got {nan_mode!r}")
+    if int(min_overlap) < 2:
+        raise GridstatsInputError(f"expected min_overlap >= 2 bins, got {min_overlap!r}")
+    maps = check_maps(ratemaps)
+    lead, (ny, nx) = maps.shape[:-2], maps.shape[-2:]
+    flat = maps.reshape(-1, ny, nx)
+    out = np.empty((flat.shape[0], 2 * ny - 1, 2 * nx - 1))
+    step = batch_size(2 * max(ny, nx) - 1)
+    for start in range(0, flat.shape[0], step):
+        b = flat[start : start + step]
+        out[start : start + step] = sac_batch(
+            b, np.isfinite(b), min_overlap=int(min_overlap), nan_mode=nan_mode, workers=-1
+        )
+    degenerate = np.isnan(out[:, ny - 1, nx - 1])
+    if degenerate.any():
+        warn(f"{int(degenerate.sum())} of {flat.shape[0]} maps are empty, constant or all-NaN: their SAC is NaN")
+    return out.reshape(*lead, 2 * ny - 1, 2 * nx - 1)

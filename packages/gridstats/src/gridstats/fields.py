@@ -1,0 +1,194 @@
+"""Firing fields, border scores (Solstad et al. 2008) and spatial coherence (Muller & Kubie 1989).
+
+Rates must be non-negative for fields and weights to make sense; a map with negative values (a linear
+readout, for instance) is shifted so that its minimum is 0 first (see :func:`nonnegative`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from ._validation import GridstatsInputError, check_maps
+
+__all__ = ["nonnegative", "field_labels", "border_scores", "spatial_coherence"]
+
+_FOUR_CONNECTED = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
+
+
+def nonnegative(maps):
+    """Shift each map with a negative value so that its minimum is 0; others are returned unchanged.
+
+    Parameters
+    ----------
+    maps : (..., ny, nx) float array
+
+    Returns
+    -------
+    rates : (..., ny, nx) float64 array
+    """
+    maps = np.asarray(maps, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        lo = np.nanmin(np.where(np.isnan(maps), np.inf, maps), axis=(-2, -1), keepdims=True)
+    lo = np.where(np.isfinite(lo) & (lo < 0), lo, 0.0)
+    return maps - lo
+
+
+def field_labels(maps, *, threshold=0.3, min_area=0.02):
+    """Label the firing fields of each map.
+
+    A field is a 4-connected group of visited bins whose rate is at least ``threshold`` times the map's
+    peak rate and which covers at least ``min_area`` of the map's bins.
+
+    Parameters
+    ----------
+    maps : (..., ny, nx) float array
+        Rate maps, NaN where unvisited (made non-negative with :func:`nonnegative`).
+    threshold : float, keyword-only
+        Fraction of the peak rate. Default 0.3 (Solstad et al. 2008).
+    min_area : float, keyword-only
+        Smallest field as a fraction of the ``ny * nx`` bins. Default 0.02 (200 cm² of a 1 m² box, as in
+        Solstad et al. 2008); at 32 x 32 bins that is 21 bins.
+
+    Returns
+    -------
+    labels : (..., ny, nx) int array
+        0 outside fields, 1..k numbering each map's fields from 1.
+    n_fields : (...) int array
+    """
+    if not 0 < threshold < 1:
+        raise GridstatsInputError(f"expected threshold in (0, 1), got {threshold!r}")
+    if not 0 <= min_area < 1:
+        raise GridstatsInputError(f"expected min_area in [0, 1) (fraction of the map), got {min_area!r}")
+    r = nonnegative(check_maps(maps))
+    lead, (ny, nx) = r.shape[:-2], r.shape[-2:]
+    r = r.reshape(-1, ny, nx)
+    with np.errstate(invalid="ignore"):
+        peak = np.nanmax(np.where(np.isnan(r), -np.inf, r), axis=(-2, -1))
+        inside = (r >= threshold * peak[:, None, None]) & (peak > 0)[:, None, None]
+    structure = np.zeros((3, 3, 3), dtype=bool)
+    structure[1] = _FOUR_CONNECTED  # no connection across units
+    lab, n = ndimage.label(inside, structure=structure)
+    area = np.bincount(lab.ravel(), minlength=n + 1)
+    big = area >= max(1.0, min_area * ny * nx)
+    big[0] = False
+    unit = np.zeros(n + 1, dtype=np.int64)
+    # Labels are numbered in raster order, so each label's first bin tells its unit.
+    first = ndimage.minimum(np.arange(lab.size).reshape(lab.shape) // (ny * nx), lab, np.arange(1, n + 1))
+    unit[1:] = np.asarray(first, dtype=np.int64)
+    # Renumber the kept fields 1..k within each unit.
+    kept = np.flatnonzero(big)
+    new = np.zeros(n + 1, dtype=np.int64)
+    if kept.size:
+        u = unit[kept]
+        start = np.searchsorted(u, u)  # kept labels are increasing, so units are sorted
+        new[kept] = np.arange(kept.size) - start + 1
+    labels = new[lab]
+    n_fields = np.bincount(unit[kept], minlength=r.shape[0])
+    return labels.reshape(*lead, ny, nx), n_fields.reshape(lead)
+
+
+def border_scores(maps, *, threshold=0.3, min_area=0.02):
+    """Border score of each map (Solstad et al. 2008).
+
+    Parameters
+    ----------
+    maps : (..., ny, nx) float array
+        Rate maps covering the whole arena (the map edges are the walls), NaN where unvisited.
+    threshold, min_area : float, keyword-only
+        Field definition, see :func:`field_labels`.
+
+    Returns
+    -------
+    scores : dict of (...) float64 arrays
+        ``border`` = (C_M - d_m) / (C_M + d_m) in [-1, 1]; ``border_cm``, C_M, the largest fraction of one
+        wall's visited bins covered by one field; ``border_dm``, d_m, the rate-weighted mean distance of
+        the field bins to the nearest wall (from the bin centre, so an edge bin is 0.5 bin away) divided by
+        half the shorter side (in bins). NaN for maps without a field.
+
+    References
+    ----------
+    Solstad, Boccara, Kropff, Moser & Moser (2008) Representation of geometric borders in the entorhinal
+    cortex. Science 322, 1865-1868.
+    """
+    r = nonnegative(check_maps(maps))
+    lead, (ny, nx) = r.shape[:-2], r.shape[-2:]
+    r = r.reshape(-1, ny, nx)
+    labels, n_fields = field_labels(r, threshold=threshold, min_area=min_area)
+    U = r.shape[0]
+    kmax = int(n_fields.max()) if U else 0
+    visited = np.isfinite(r)
+    cm = np.zeros(U)
+    for edge_lab, edge_vis in (
+        (labels[:, 0, :], visited[:, 0, :]),
+        (labels[:, -1, :], visited[:, -1, :]),
+        (labels[:, :, 0], visited[:, :, 0]),
+        (labels[:, :, -1], visited[:, :, -1]),
+    ):
+        # Bins of each (unit, field) on this wall, divided by the wall's visited bins.
+        key = (np.arange(U)[:, None] * (kmax + 1) + edge_lab).ravel()
+        counts = np.bincount(key, minlength=U * (kmax + 1)).reshape(U, kmax + 1)[:, 1:]
+        n_wall = edge_vis.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cov = np.where(n_wall[:, None] > 0, counts / n_wall[:, None], 0.0)
+        if kmax:
+            cm = np.maximum(cm, cov.max(axis=1))
+    iy = np.arange(ny)[:, None] + 0.5
+    ix = np.arange(nx)[None, :] + 0.5
+    dist = np.minimum(np.minimum(iy, ny - iy), np.minimum(ix, nx - ix))
+    w = np.where(labels > 0, np.nan_to_num(r), 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dm = (w * dist).sum(axis=(-2, -1)) / w.sum(axis=(-2, -1)) / (min(ny, nx) / 2)
+        b = (cm - dm) / (cm + dm)
+    none = n_fields == 0
+    for a in (b, cm, dm):
+        a[none] = np.nan
+    return {"border": b.reshape(lead), "border_cm": cm.reshape(lead), "border_dm": dm.reshape(lead)}
+
+
+def spatial_coherence(maps):
+    """Spatial coherence: correlation of each bin's rate with the mean of its visited neighbours.
+
+    Parameters
+    ----------
+    maps : (..., ny, nx) float array
+        Rate maps, NaN where unvisited.
+
+    Returns
+    -------
+    coherence : (...) float64 array
+        Pearson r, over the visited bins with at least one visited neighbour (of 8), between the bin's value
+        and its neighbours' mean. Near 0 for pixel noise, near 1 for smooth maps. NaN for maps with fewer
+        than 3 such bins or no variance. (Muller & Kubie 1989 report the Fisher z of this r.)
+
+    References
+    ----------
+    Muller & Kubie (1989) The firing of hippocampal place cells predicts the future position of freely
+    moving rats. J. Neurosci. 9, 4101-4110.
+    """
+    m = check_maps(maps)
+    lead, (ny, nx) = m.shape[:-2], m.shape[-2:]
+    m = m.reshape(-1, ny, nx)
+    valid = np.isfinite(m)
+    v = np.where(valid, m, 0.0)
+    pad_v = np.pad(v, ((0, 0), (1, 1), (1, 1)))
+    pad_c = np.pad(valid.astype(np.float64), ((0, 0), (1, 1), (1, 1)))
+    s = np.zeros_like(v)
+    c = np.zeros_like(v)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                s += pad_v[:, 1 + dy : 1 + dy + ny, 1 + dx : 1 + dx + nx]
+                c += pad_c[:, 1 + dy : 1 + dy + ny, 1 + dx : 1 + dx + nx]
+    use = valid & (c > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nb = np.where(use, s / c, 0.0)
+        k = use.sum(axis=(-2, -1))
+        a = np.where(use, v, 0.0)
+        ma = a.sum(axis=(-2, -1)) / k
+        mb = nb.sum(axis=(-2, -1)) / k
+        da = np.where(use, a - ma[:, None, None], 0.0)
+        db = np.where(use, nb - mb[:, None, None], 0.0)
+        r = (da * db).sum(axis=(-2, -1)) / np.sqrt((da * da).sum(axis=(-2, -1)) * (db * db).sum(axis=(-2, -1)))
+    r[k < 3] = np.nan
+    return r.reshape(lead)

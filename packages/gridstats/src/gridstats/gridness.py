@@ -1,0 +1,353 @@
+"""Gridness (60 and 90 degree), grid spacing and orientation, batched over units.
+
+The scores follow DeepMind's ``scores.py`` (Banino et al. 2018): the SAC is rotated by 30, 45, 60, 90, 120,
+135 and 150 degrees with ``scipy.ndimage.rotate`` (cubic spline), correlated with itself inside ten annuli
+(inner radius 0.2 n, outer radius 0.4 n ... 1.0 n bins) and each score is the best annulus. Two exact
+identities make this cheap: a quarter turn is a permutation of the grid, so the 90/120/135/150 degree
+rotations come from the 0/30/45/60 degree ones; and a SAC is point-symmetric, as is its rotation, so only
+half of each annulus is interpolated.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+from scipy import ndimage, sparse
+
+from . import _rotation
+from ._validation import GridstatsInputError, check_extent, check_maps, warn
+from .autocorr import batch_size, sac_batch
+
+__all__ = ["grid_scores", "ring_correlations", "ANGLES", "sac_peaks"]
+
+ANGLES = (30, 45, 60, 90, 120, 135, 150)
+_INTERPOLATED = (30, 45, 60)
+# DeepMind adds this to the ring variance so that flat rings do not divide by zero.
+_DM_EPS = 1e-5
+
+
+@functools.lru_cache(maxsize=16)
+def _geometry(n, inner, outer):
+    M = 2 * n - 1
+    off = np.arange(M) - (n - 1)
+    dy, dx = np.meshgrid(off, off, indexing="ij")
+    d = np.hypot(dy, dx).ravel()
+    # As DeepMind's circle_mask: a bin belongs to a disc of radius R when its distance to the centre <= R.
+    ring = (d <= max(outer) * n) & ~(d <= inner * n)
+    upper = ((dy > 0) | ((dy == 0) & (dx > 0))).ravel()
+    half = np.flatnonzero(ring & upper)
+    K = np.stack([(d[half] <= o * n) for o in outer]).astype(np.float64)
+    # rotate90_source gives where a quarter turn reads from; we need the bin that lands on `half`.
+    r, q = np.unravel_index(half, (M, M))
+    inv90 = (M - 1 - q) * M + r
+    op = _rotation.rotation_operator(M, _INTERPOLATED[0], half)
+    ops = [op] + [_rotation.rotation_operator(M, a, half) for a in _INTERPOLATED[1:]]
+    A = sparse.vstack(ops).tocsr()
+    area = K.sum(axis=1)
+    if (area == 0).any():
+        raise GridstatsInputError(
+            f"expected every annulus to hold bins, got an empty one for n={n}, inner={inner}, outer={outer}"
+        )
+    return half, inv90, K, A, area
+
+
+def ring_correlations(sac, *, inner_radius=0.2, outer_radii=None, correlation="deepmind"):
+    """Correlation of each SAC with its rotations inside each annulus.
+
+    Parameters
+    ----------
+    sac : (..., M, M) float array
+        Point-symmetric autocorrelograms, ``M = 2 n - 1``; NaN is read as 0 (as DeepMind does).
+    inner_radius : float, fraction of n, keyword-only
+        Bins at distance <= ``inner_radius * n`` from the centre are outside every annulus. Default 0.2.
+    outer_radii : sequence of floats, fraction of n, keyword-only
+        Outer radius of each annulus (a bin at distance <= radius is in). Default ``linspace(0.4, 1, 10)``.
+    correlation : {"deepmind", "pearson"}, keyword-only
+        ``"deepmind"``: covariance with the rotated SAC about the unrotated ring mean, divided by the
+        unrotated ring variance + 1e-5 (``scores.py``). ``"pearson"``: the Pearson correlation over the ring.
+
+    Returns
+    -------
+    corr : (..., n_annuli, 7) float64 array
+        Column j is the rotation by ``ANGLES[j]`` = 30, 45, 60, 90, 120, 135, 150 degrees.
+    """
+    if correlation not in ("deepmind", "pearson"):
+        raise GridstatsInputError(f"expected correlation 'deepmind' or 'pearson', got {correlation!r}")
+    s = check_maps(sac, name="sac")
+    M = s.shape[-1]
+    if s.shape[-2] != M or M % 2 == 0:
+        raise GridstatsInputError(f"expected square SACs of odd side 2n-1, got shape {s.shape}")
+    n = (M + 1) // 2
+    inner_radius, outer = _check_radii(inner_radius, outer_radii)
+    geom = _geometry(n, float(inner_radius), outer)
+    lead = s.shape[:-2]
+    flat = s.reshape(-1, M, M)
+    out = np.empty((flat.shape[0], len(outer), len(ANGLES)))
+    step = batch_size(M)
+    for start in range(0, flat.shape[0], step):
+        out[start : start + step] = _ring_batch(flat[start : start + step], geom, correlation)
+    return out.reshape(*lead, len(outer), len(ANGLES))
+
+
+def _check_radii(inner_radius, outer_radii):
+    outer = tuple(float(o) for o in (np.linspace(0.4, 1.0, 10) if outer_radii is None else outer_radii))
+    if not outer or min(outer) <= inner_radius or inner_radius < 0:
+        raise GridstatsInputError(
+            f"expected 0 <= inner_radius < every outer radius, got inner={inner_radius}, outer={outer}"
+        )
+    return float(inner_radius), outer
+
+
+def _ring_batch(b, geom, correlation):
+    """(B, n_annuli, 7) ring correlations of a (B, M, M) batch of SACs."""
+    half, inv90, K, A, area = geom
+    h = half.size
+    b = np.nan_to_num(b, nan=0.0)
+    # Symmetrise so that the half-annulus sums equal half of the full ones exactly.
+    b = 0.5 * (b + b[:, ::-1, ::-1])
+    coef = _rotation.prefilter(b).reshape(b.shape[0], -1)
+    # Units last everywhere below: the sparse product and the gathers then read contiguous rows.
+    rot = A @ np.ascontiguousarray(coef.T)  # (3h, B)
+    bT = np.ascontiguousarray(b.reshape(b.shape[0], -1).T)
+    sT = bT[half]
+    gT = bT[inv90]  # the SAC read through a quarter turn
+    r30, r45, r60 = rot[:h], rot[h : 2 * h], rot[2 * h :]
+    ss = K @ sT
+    sss = K @ (sT * sT)
+    cross = [K @ (sT * r30), K @ (sT * r45), K @ (sT * r60), K @ (sT * gT),
+             K @ (gT * r30), K @ (gT * r45), K @ (gT * r60)]  # fmt: skip
+    sr3 = [K @ r30, K @ r45, K @ r60]
+    sr = [sr3[0], sr3[1], sr3[2], ss, sr3[0], sr3[1], sr3[2]]
+    a = area[:, None]
+    mean = ss / a
+    var = sss / a - mean * mean
+    cols = []
+    if correlation == "deepmind":
+        for x, r in zip(cross, sr, strict=True):
+            cols.append((x / a - mean * r / a) / (var + _DM_EPS))
+    else:
+        srr3 = [K @ (r30 * r30), K @ (r45 * r45), K @ (r60 * r60)]
+        srr = [srr3[0], srr3[1], srr3[2], sss, srr3[0], srr3[1], srr3[2]]
+        for x, r, rr in zip(cross, sr, srr, strict=True):
+            rm = r / a
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cols.append((x / a - mean * rm) / np.sqrt(var * (rr / a - rm * rm)))
+    return np.stack(cols, axis=-1).transpose(1, 0, 2)
+
+
+def _combine(corr, min_max):
+    c = {a: corr[..., j] for j, a in enumerate(ANGLES)}
+    if min_max:
+        s60 = np.minimum(c[60], c[120]) - np.maximum(np.maximum(c[30], c[90]), c[150])
+        s90 = c[90] - np.maximum(c[45], c[135])
+    else:
+        s60 = (c[60] + c[120]) / 2 - (c[30] + c[90] + c[150]) / 3
+        s90 = c[90] - (c[45] + c[135]) / 2
+    return s60, s90
+
+
+def _best(score, radii):
+    filled = np.where(np.isnan(score), -np.inf, score)
+    k = np.argmax(filled, axis=-1)
+    best = np.take_along_axis(score, k[..., None], axis=-1)[..., 0]
+    return best, np.where(np.isnan(best), np.nan, np.asarray(radii)[k])
+
+
+def _bin_size(extent, n_bins):
+    if extent is None:
+        return np.nan, np.nan
+    (x0, x1), (y0, y1) = check_extent(extent)
+    ny, nx = n_bins
+    return (x1 - x0) / nx, (y1 - y0) / ny
+
+
+def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
+    B, M, _ = sac.shape
+    n = (M + 1) // 2
+    filled = np.where(np.isnan(sac), -np.inf, sac)
+    mx = ndimage.maximum_filter(filled, size=(1, 3, 3), mode="constant", cval=-np.inf)
+    off = np.arange(M) - (n - 1)
+    dy, dx = np.meshgrid(off, off, indexing="ij")
+    d_bins = np.hypot(dy, dx).ravel()
+    d_m = np.hypot(dy * bh, dx * bw).ravel()
+    # Rank by metric distance when the bin size is known (bins may not be square), by bins otherwise.
+    rank = d_bins if np.isnan(bw) else d_m
+    peak = ((filled == mx) & (filled > threshold)).reshape(B, -1) & (d_bins >= min_distance)
+    # A map has a few dozen peaks at most: sort just those, by (map, distance), and keep six per map.
+    unit, where = np.nonzero(peak)
+    order = np.lexsort((rank[where], unit))
+    unit, where = unit[order], where[order]
+    first = np.searchsorted(unit, np.arange(B))
+    k = np.arange(unit.size) - first[unit]
+    keep = k < 6
+    db = np.full((B, 6), np.nan)
+    dm = np.full((B, 6), np.nan)
+    ang = np.full((B, 6), np.inf)
+    db[unit[keep], k[keep]] = d_bins[where[keep]]
+    dm[unit[keep], k[keep]] = d_m[where[keep]]
+    ang[unit[keep], k[keep]] = np.degrees(np.arctan2(dy.ravel()[where[keep]], dx.ravel()[where[keep]])) % 360.0
+    found = np.isfinite(db)
+    enough = found.sum(axis=1) >= 3
+    med = np.full(B, np.nan)
+    spacing = np.full(B, np.nan)
+    if enough.any():
+        med[enough] = np.nanmedian(db[enough], axis=1)
+        if not np.isnan(bw):
+            spacing[enough] = np.nanmedian(dm[enough], axis=1)
+    with np.errstate(invalid="ignore"):
+        n_peaks = (np.abs(db - med[:, None]) <= tolerance * med[:, None]).sum(axis=1)
+    orientation = np.where(enough, ang.min(axis=1), np.nan)
+    return spacing, med, orientation, n_peaks.astype(np.float64)
+
+
+def sac_peaks(sac, *, extent=None, n_bins=None, min_distance=2.0, threshold=0.0, tolerance=0.25):
+    """Spacing, orientation and peak count from the six SAC peaks nearest the centre.
+
+    Parameters
+    ----------
+    sac : (..., M, M) float array
+    extent : ((xmin, xmax), (ymin, ymax)) metres, optional, keyword-only
+        Arena of the rate maps; with it the spacing is also given in metres.
+    n_bins : (ny, nx) ints, optional, keyword-only
+        Bins of the rate maps (default ``((M + 1) / 2,) * 2``); with ``extent`` it gives the bin size.
+    min_distance : float, bins, keyword-only
+        Local maxima nearer the centre than this are the central peak's shoulders and are ignored. Default 2.
+    threshold : float, keyword-only
+        A peak is a bin that is the maximum of its 3 x 3 neighbourhood with a SAC value above this. Default 0.
+    tolerance : float, keyword-only
+        ``n_peaks`` counts the six nearest peaks whose distance is within ``1 +- tolerance`` of their
+        median distance. Default 0.25.
+
+    Returns
+    -------
+    peaks : dict of (...) float arrays
+        ``spacing_bins`` (median distance of the six nearest peaks, bins), ``spacing`` (the same in metres,
+        NaN without ``extent``), ``orientation`` (degrees in [0, 360): the smallest angle, counter-clockwise
+        from +x, of the six peaks; in [0, 60) for a hexagonal grid) and ``n_peaks`` (0..6). Spacing and
+        orientation are NaN, and ``n_peaks`` 0, when fewer than 3 peaks are found.
+    """
+    s = check_maps(sac, name="sac")
+    M = s.shape[-1]
+    n = (M + 1) // 2
+    bw, bh = _bin_size(extent, (n, n) if n_bins is None else n_bins)
+    lead = s.shape[:-2]
+    flat = s.reshape(-1, M, M)
+    res = [np.empty(flat.shape[0]) for _ in range(4)]
+    step = batch_size(M)
+    for start in range(0, flat.shape[0], step):
+        part = _peaks_batch(flat[start : start + step], bw, bh, min_distance, threshold, tolerance)
+        for r, p in zip(res, part, strict=True):
+            r[start : start + step] = p
+    names = ("spacing", "spacing_bins", "orientation", "n_peaks")
+    return {k: r.reshape(lead) for k, r in zip(names, res, strict=True)}
+
+
+def grid_scores(
+    ratemaps,
+    *,
+    sac=None,
+    extent=None,
+    nan_mode="exclude",
+    min_max=False,
+    correlation="deepmind",
+    inner_radius=0.2,
+    outer_radii=None,
+    workers=None,
+):
+    """60 and 90 degree gridness, best annuli, grid spacing and orientation of each map.
+
+    Parameters
+    ----------
+    ratemaps : (..., n, n) float array
+        Square rate maps, NaN where unvisited.
+    sac : (..., 2n - 1, 2n - 1) float array, optional, keyword-only
+        Their autocorrelograms, if already computed (see :func:`gridstats.autocorrelograms`).
+    extent : ((xmin, xmax), (ymin, ymax)) metres, optional, keyword-only
+        Arena of the maps; needed for ``spacing`` in metres.
+    nan_mode : {"exclude", "zero"}, keyword-only
+        How the SAC treats unvisited bins (see :func:`gridstats.autocorrelograms`). ``"zero"`` with the
+        defaults below reproduces DeepMind's ``GridScorer.get_scores``.
+    min_max : bool, keyword-only
+        Use the Sargolini et al. 2006 / BNT formula ``min(r60, r120) - max(r30, r90, r150)`` (and
+        ``r90 - max(r45, r135)``) instead of the means. Default False.
+    correlation : {"deepmind", "pearson"}, keyword-only
+        Ring correlation (see :func:`ring_correlations`). Default "deepmind".
+    inner_radius, outer_radii : keyword-only
+        Annuli, in units of n (see :func:`ring_correlations`).
+    workers : int, optional, keyword-only
+        Threads sharing the batches of maps. Default: one per CPU core.
+
+    Returns
+    -------
+    scores : dict of (...) float64 arrays
+        ``score_60`` = mean(r60, r120) - mean(r30, r90, r150) and ``score_90`` = r90 - mean(r45, r135),
+        each maximised over the annuli separately; ``mask_60`` and ``mask_90``, the outer radius (units of
+        n) of the winning annulus; and ``spacing``, ``spacing_bins``, ``orientation``, ``n_peaks`` from
+        :func:`sac_peaks`. Empty, constant or all-NaN maps give NaN (with one warning).
+
+    References
+    ----------
+    Banino et al. (2018) Vector-based navigation using grid-like representations in artificial agents.
+    Nature 557, 429-433. Sargolini et al. (2006) Science 312, 758-762.
+    """
+    maps = check_maps(ratemaps)
+    n = maps.shape[-1]
+    if maps.shape[-2] != n:
+        raise GridstatsInputError(f"expected square rate maps (..., n, n) for gridness, got shape {maps.shape}")
+    if nan_mode not in ("exclude", "zero"):
+        raise GridstatsInputError(f"expected nan_mode 'exclude' or 'zero', got {nan_mode!r}")
+    if correlation not in ("deepmind", "pearson"):
+        raise GridstatsInputError(f"expected correlation 'deepmind' or 'pearson', got {correlation!r}")
+    M = 2 * n - 1
+    lead = maps.shape[:-2]
+    flat = maps.reshape(-1, n, n)
+    if sac is not None:
+        sac = check_maps(sac, name="sac")
+        if sac.shape != lead + (M, M):
+            raise GridstatsInputError(f"expected sac of shape {lead + (M, M)}, got {sac.shape}")
+        sac = sac.reshape(-1, M, M)
+    inner_radius, outer = _check_radii(inner_radius, outer_radii)
+    geom = _geometry(n, inner_radius, outer)
+    radii = np.asarray(outer)
+    bw, bh = _bin_size(extent, (n, n))
+    names = ("score_60", "score_90", "mask_60", "mask_90", "spacing", "spacing_bins", "orientation", "n_peaks")
+    res = {k: np.empty(flat.shape[0]) for k in names}
+    step = batch_size(M)
+
+    def run(start):
+        sl = slice(start, start + step)
+        if sac is None:
+            b = flat[sl]
+            sb = sac_batch(b, np.isfinite(b), nan_mode=nan_mode)
+        else:
+            sb = sac[sl]
+        s60, s90 = _combine(_ring_batch(sb, geom, correlation), min_max)
+        dead = np.isnan(sb[:, n - 1, n - 1])
+        for key, (best, k) in (("60", _best(s60, radii)), ("90", _best(s90, radii))):
+            best[dead] = k[dead] = np.nan
+            res["score_" + key][sl], res["mask_" + key][sl] = best, k
+        peaks = _peaks_batch(sb, bw, bh, 2.0, 0.0, 0.25)
+        for key, p in zip(names[4:], peaks, strict=True):
+            res[key][sl] = p
+        return int(dead.sum())
+
+    starts = range(0, flat.shape[0], step)
+    n_workers = _n_workers(workers, len(starts))
+    if n_workers > 1:
+        # numpy, pocketfft, ndimage and sparsetools release the GIL on these arrays: threads share the work.
+        with ThreadPoolExecutor(n_workers) as pool:
+            n_dead = sum(pool.map(run, starts))
+    else:
+        n_dead = sum(map(run, starts))
+    if n_dead:
+        warn(f"{n_dead} of {flat.shape[0]} maps are empty, constant or all-NaN: their grid scores are NaN")
+    return {k: v.reshape(lead) for k, v in res.items()}
+
+
+def _n_workers(workers, n_tasks):
+    if workers is None or workers < 1:
+        workers = os.cpu_count() or 1
+    return max(1, min(int(workers), n_tasks))

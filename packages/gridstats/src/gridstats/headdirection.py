@@ -1,0 +1,95 @@
+"""Head-direction tuning: tuning curves, mean resultant length, preferred direction, Rayleigh test."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validation import GridstatsInputError, as_float_array
+from .ratemaps import binned_sums
+
+__all__ = ["hd_scores"]
+
+
+def hd_scores(headings, activations, *, bins: int = 36, correct_binning: bool = True, rayleigh: bool = True):
+    """Head-direction tuning of every unit.
+
+    Parameters
+    ----------
+    headings : (...) float array, radians
+        Heading of each sample, counter-clockwise from +x; any range (wrapped to [0, 2π)).
+    activations : (..., U) or (...) float array
+        Same leading shape as ``headings``.
+    bins : int, keyword-only
+        Number of direction bins over [0, 2π). Default 36 (10 degrees).
+    correct_binning : bool, keyword-only
+        Multiply the resultant length by ``(Δ/2) / sin(Δ/2)`` (Δ the bin width) to undo the shrinkage
+        caused by grouping directions into bins (Zar 1999, eq. 26.13). Default True.
+    rayleigh : bool, keyword-only
+        Also compute the Rayleigh-test p-value. Default True.
+
+    Returns
+    -------
+    scores : dict
+        ``tuning`` (U, bins) mean activation per direction bin, NaN where unvisited; ``bin_centres``
+        (bins,) radians; ``mvl`` (U,) mean resultant vector length in [0, 1] of the tuning curve,
+        ``|Σ r_k e^{iθ_k}| / Σ r_k`` over visited bins; ``preferred`` (U,) degrees in [0, 360), the angle
+        of that vector; ``rayleigh_p`` (U,), Zar's approximation of the Rayleigh p-value with the Kish
+        effective sample size ``(Σ w)² / Σ w²`` of the per-sample weights (samples are not independent in
+        time, so treat it as a lower bound and prefer shuffles). A curve with negative values is shifted
+        to a minimum of 0 first. A single unit (no unit axis) gives (bins,) and scalars.
+
+    References
+    ----------
+    Zar (1999) Biostatistical Analysis, 4th ed., ch. 26-27. Taube, Muller & Ranck (1990) J. Neurosci. 10, 420-435.
+    """
+    hd = as_float_array(headings, name="headings")
+    act = as_float_array(activations, name="activations")
+    if int(bins) < 4:
+        raise GridstatsInputError(f"expected bins >= 4, got {bins!r}")
+    bins = int(bins)
+    if act.shape == hd.shape:
+        single, act = True, act.reshape(-1, 1)
+    elif act.shape[:-1] == hd.shape:
+        single, act = False, act.reshape(-1, act.shape[-1])
+    else:
+        raise GridstatsInputError(
+            f"expected activations of shape {hd.shape} + (units,) to match headings {hd.shape}, got {act.shape}"
+        )
+    hd = hd.reshape(-1)
+    width = 2 * np.pi / bins
+    with np.errstate(invalid="ignore"):
+        idx = np.floor(np.mod(hd, 2 * np.pi) / width).astype(np.int64)
+    idx = np.where(np.isfinite(hd), np.minimum(idx, bins - 1), -1)
+    sums, counts = binned_sums(idx, act, bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tuning = sums / counts
+    tuning[np.broadcast_to(counts == 0, tuning.shape)] = np.nan
+    centres = (np.arange(bins) + 0.5) * width
+    lo = np.nanmin(np.where(np.isnan(tuning), np.inf, tuning), axis=1)
+    shift = np.where(np.isfinite(lo) & (lo < 0), lo, 0.0)
+    r = np.nan_to_num(tuning - shift[:, None])
+    z = r @ np.exp(1j * centres)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mvl = np.abs(z) / r.sum(axis=1)
+    if correct_binning:
+        mvl = np.minimum(mvl * (width / 2) / np.sin(width / 2), 1.0)
+    preferred = np.degrees(np.angle(z)) % 360.0
+    preferred[~np.isfinite(mvl)] = np.nan
+    out = {"tuning": tuning, "bin_centres": centres, "mvl": mvl, "preferred": preferred}
+    if rayleigh:
+        ok = idx >= 0
+        s1 = np.zeros(act.shape[1])
+        s2 = np.zeros(act.shape[1])
+        for start in range(0, act.shape[0], 65536):
+            w = act[start : start + 65536][ok[start : start + 65536]].astype(np.float64) - shift
+            w = np.where(np.isfinite(w), w, 0.0)
+            s1 += w.sum(axis=0)
+            s2 += (w * w).sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n = s1 * s1 / s2
+            R = mvl * n
+            p = np.exp(np.sqrt(1 + 4 * n + 4 * (n * n - R * R)) - (1 + 2 * n))
+        out["rayleigh_p"] = np.clip(p, 0.0, 1.0)
+    if single:
+        out = {k: (v if k == "bin_centres" else v[0]) for k, v in out.items()}
+    return out

@@ -1,0 +1,239 @@
+"""Rate maps: mean activation per spatial bin, for all units in one pass.
+
+Convention: a rate map has shape ``(units, ny, nx)``; the row index is the y bin (increasing y) and the column
+index is the x bin (increasing x), i.e. ``maps[u, iy, ix]``. Plot with ``imshow(origin="lower")`` to see the
+arena with y pointing up.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage, sparse
+
+from ._validation import GridstatsInputError, as_float_array, check_bins, check_extent, check_positive, warn
+
+__all__ = ["ratemaps", "default_extent", "smooth_maps"]
+
+# Samples per chunk in the binning pass: bounds the temporaries to a few MB per unit axis and keeps the
+# float32 partial sums short (about 16 samples per bin at 32 x 32 bins).
+_CHUNK_SAMPLES = 16384
+
+
+def default_extent(positions) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Extent spanned by the finite positions: ``((xmin, xmax), (ymin, ymax))`` in metres.
+
+    Parameters
+    ----------
+    positions : (..., 2) float array, metres
+
+    Returns
+    -------
+    extent : ((xmin, xmax), (ymin, ymax)) floats, metres
+        The min and max of the finite positions; an axis with no spread is widened by 0.5 m each side.
+    """
+    pos = as_float_array(positions, name="positions").reshape(-1, 2)
+    finite = np.isfinite(pos).all(axis=1)
+    if not finite.any():
+        raise GridstatsInputError("expected finite positions, got none; check the positions array")
+    lo = pos[finite].min(axis=0).astype(np.float64)
+    hi = pos[finite].max(axis=0).astype(np.float64)
+    flat = hi <= lo
+    lo[flat] -= 0.5
+    hi[flat] += 0.5
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+
+
+def _split_samples(positions, activations):
+    """Flatten to (T, 2) positions and (T, U) activations; return whether the input had a unit axis."""
+    pos = as_float_array(positions, name="positions")
+    act = as_float_array(activations, name="activations")
+    if pos.shape[-1] != 2:
+        raise GridstatsInputError(f"expected positions of shape (..., 2), got shape {pos.shape}")
+    lead = pos.shape[:-1]
+    if act.shape == lead:
+        single = True
+        act = act.reshape(-1, 1)
+    elif act.shape[:-1] == lead:
+        single = False
+        act = act.reshape(-1, act.shape[-1])
+    else:
+        raise GridstatsInputError(
+            f"expected activations of shape {lead} + (units,) to match positions {pos.shape}, got {act.shape}"
+        )
+    return pos.reshape(-1, 2), act, single
+
+
+def _bin_index(pos, extent, ny, nx):
+    """Flat bin index iy * nx + ix per sample, -1 for samples outside the extent or non-finite."""
+    (x0, x1), (y0, y1) = extent
+    fx = (pos[:, 0] - x0) * (nx / (x1 - x0))
+    fy = (pos[:, 1] - y0) * (ny / (y1 - y0))
+    with np.errstate(invalid="ignore"):
+        ok = (fx >= 0) & (fx <= nx) & (fy >= 0) & (fy <= ny)
+    # A sample exactly on the upper edge belongs to the last bin, as in numpy.histogram.
+    ix = np.minimum(np.where(ok, fx, 0).astype(np.int64), nx - 1)
+    iy = np.minimum(np.where(ok, fy, 0).astype(np.int64), ny - 1)
+    return np.where(ok, iy * nx + ix, -1)
+
+
+def binned_sums(index, values, n_bins):
+    """Per-bin sums of every column of ``values`` and per-bin sample counts.
+
+    Parameters
+    ----------
+    index : (T,) int array
+        Bin of each sample in ``[0, n_bins)``; negative entries are skipped.
+    values : (T, U) float array
+    n_bins : int
+
+    Returns
+    -------
+    sums : (U, n_bins) float64 array
+    counts : (U, n_bins) or (n_bins,) int array
+        Samples per bin; per unit only when ``values`` holds non-finite entries (those are skipped).
+
+    Notes
+    -----
+    The sums are one sparse one-hot (bins x samples) product per chunk of samples: every unit is
+    binned in the same pass over memory. float32 input is summed in float32 within a chunk
+    (at most ``_CHUNK_SAMPLES`` samples) and in float64 across chunks, which avoids a float64 copy of
+    the whole array.
+    """
+    T, U = values.shape
+    keep = index >= 0
+    if not keep.all():
+        index = index[keep]
+        values = values[keep]
+    counts = np.bincount(index, minlength=n_bins)
+    dtype = np.float32 if values.dtype == np.float32 else np.float64
+    sums = np.zeros((n_bins, U))
+    bad_counts = None
+    for start in range(0, index.size, _CHUNK_SAMPLES):
+        idx = index[start : start + _CHUNK_SAMPLES]
+        val = values[start : start + _CHUNK_SAMPLES]
+        if val.dtype != dtype:
+            val = val.astype(dtype)
+        onehot = sparse.csr_matrix(
+            (np.ones(idx.size, dtype), (idx, np.arange(idx.size))), shape=(n_bins, idx.size)
+        )
+        bad = ~np.isfinite(val)
+        if bad.any():
+            val = np.where(bad, 0, val)
+            b = onehot @ bad.astype(dtype)
+            bad_counts = b if bad_counts is None else bad_counts + b
+        sums += onehot @ val
+    if bad_counts is not None:
+        counts = counts[None, :] - np.rint(bad_counts.T).astype(np.int64)
+    return sums.T, counts
+
+
+def smooth_maps(maps, *, sigma):
+    """Gaussian smoothing that ignores unvisited (NaN) bins and keeps them NaN.
+
+    Each visited bin becomes the Gaussian-weighted mean of the visited bins around it (normalised
+    convolution), so the empty bins neither pull values towards zero nor spread NaN.
+
+    Parameters
+    ----------
+    maps : (..., ny, nx) float array
+    sigma : float
+        Standard deviation of the Gaussian kernel, in bins; 0 returns the maps unchanged.
+
+    Returns
+    -------
+    smoothed : (..., ny, nx) float64 array
+    """
+    sigma = check_positive(sigma, name="sigma", allow_zero=True)
+    maps = np.asarray(maps, dtype=np.float64)
+    if sigma == 0:
+        return maps.copy()
+    valid = np.isfinite(maps)
+    s = (0,) * (maps.ndim - 2) + (sigma, sigma)
+    num = ndimage.gaussian_filter(np.where(valid, maps, 0.0), s, mode="constant")
+    den = ndimage.gaussian_filter(valid.astype(np.float64), s, mode="constant")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = num / den
+    out[~valid] = np.nan
+    return out
+
+
+def ratemaps(
+    positions,
+    activations,
+    *,
+    bins=32,
+    extent=None,
+    sigma: float = 0.0,
+    min_occupancy: int = 1,
+    return_occupancy: bool = False,
+):
+    """Mean activation of every unit in each spatial bin.
+
+    Parameters
+    ----------
+    positions : (..., 2) float array, metres
+        x, y of each sample; the leading shape is ``(T,)`` or ``(N, steps)``.
+    activations : (..., U) or (...) float array
+        Activation of each unit at each sample, with the same leading shape as ``positions``. Without
+        the unit axis a single map is returned.
+    bins : int or (ny, nx) ints, keyword-only
+        Number of bins along y and x (an int gives square binning). Default 32.
+    extent : ((xmin, xmax), (ymin, ymax)) floats, metres, keyword-only
+        Arena covered by the maps. Default: the min and max of the finite positions. Samples outside
+        the extent are dropped (with one warning). A sample on the upper edge goes to the last bin.
+    sigma : float, bins, keyword-only
+        Standard deviation of an optional NaN-aware Gaussian smoothing (see :func:`smooth_maps`).
+        Default 0 (no smoothing).
+    min_occupancy : int, samples, keyword-only
+        Bins with fewer samples are unvisited (NaN). Default 1.
+    return_occupancy : bool, keyword-only
+        Also return the number of samples per bin.
+
+    Returns
+    -------
+    maps : (U, ny, nx) or (ny, nx) float64 array
+        Mean activation per bin, ``maps[u, iy, ix]`` (row = y bin), NaN where unvisited.
+    occupancy : (ny, nx) int array, samples
+        Only with ``return_occupancy=True``. Per unit, ``(U, ny, nx)``, when some activations are non-finite.
+
+    Notes
+    -----
+    Samples with a non-finite position are dropped; non-finite activations are left out of their unit's
+    mean only. Both are reported by name in one warning. All units are binned in one pass (a sparse one-hot product per chunk of samples; the
+    occupancy is one ``bincount``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pos = np.array([[0.1, 0.1], [0.9, 0.9], [0.9, 0.8]])
+    >>> ratemaps(pos, np.array([1.0, 2.0, 4.0]), bins=2, extent=((0, 1), (0, 1)))
+    array([[ 1., nan],
+           [nan,  3.]])
+    """
+    pos, act, single = _split_samples(positions, activations)
+    ny, nx = check_bins(bins)
+    if int(min_occupancy) < 1:
+        raise GridstatsInputError(f"expected min_occupancy >= 1 sample, got {min_occupancy!r}")
+    nonfinite_pos = int((~np.isfinite(pos).all(axis=1)).sum())
+    if nonfinite_pos:
+        warn(f"positions: {nonfinite_pos} samples with non-finite values were dropped")
+    ext = default_extent(pos) if extent is None else check_extent(extent)
+    index = _bin_index(pos, ext, ny, nx)
+    outside = int((index < 0).sum()) - nonfinite_pos
+    if outside:
+        warn(f"positions: {outside} samples outside the extent {ext} were dropped")
+    sums, counts = binned_sums(index, act, ny * nx)
+    if counts.ndim == 2:
+        warn(f"activations: {int((~np.isfinite(act)).sum())} non-finite values were left out of the means")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        maps = sums / counts
+    maps[np.broadcast_to(counts < int(min_occupancy), maps.shape)] = np.nan
+    maps = maps.reshape(-1, ny, nx)
+    if sigma:
+        maps = smooth_maps(maps, sigma=sigma)
+    occupancy = counts.reshape(ny, nx) if counts.ndim == 1 else counts.reshape(-1, ny, nx)
+    if single:
+        maps = maps[0]
+        if occupancy.ndim == 3:
+            occupancy = occupancy[0]
+    return (maps, occupancy) if return_occupancy else maps

@@ -1,0 +1,140 @@
+"""Null distributions: circular shifts of the activations against the trajectory, or a null network's units."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+
+from ._validation import GridstatsInputError, check_bins, check_extent
+from .fields import border_scores
+from .gridness import grid_scores
+from .headdirection import hd_scores
+from .information import spatial_information
+from .ratemaps import _bin_index, _split_samples, binned_sums, default_extent
+
+__all__ = ["shuffle_thresholds", "null_thresholds", "NULL_SCORES"]
+
+# Scores that get a null threshold (a unit is classified by the first three and "mvl").
+NULL_SCORES = ("score_60", "score_90", "border", "mvl", "spatial_info")
+
+
+def _percentiles(x, percentiles, axis=None):
+    with np.errstate(invalid="ignore"):
+        finite = np.isfinite(x).any(axis=axis) if axis is not None else np.isfinite(x).any()
+        if not np.any(finite):
+            shape = () if axis is None else np.delete(np.shape(x), axis)
+            return {int(p): np.full(shape, np.nan) for p in percentiles}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN units give NaN, as they should
+            return {int(p): np.nanpercentile(x, p, axis=axis) for p in percentiles}
+
+
+def shuffle_thresholds(
+    positions,
+    headings,
+    activations,
+    *,
+    n_shuffles: int = 100,
+    min_shift: int | None = None,
+    seed: int = 0,
+    bins=32,
+    extent=None,
+    hd_bins: int = 36,
+    percentiles=(95, 99),
+    progress: Callable[[int, int], None] | None = None,
+):
+    """Per-unit and population null thresholds from circularly shifted activations.
+
+    Each shuffle shifts the activation time series of every unit by the same random lag (at least
+    ``min_shift`` samples either way) against the positions and headings, which destroys the spatial
+    relation but keeps each unit's temporal structure; all scores are then recomputed.
+
+    Parameters
+    ----------
+    positions : (..., 2) float array, metres
+    headings : (...) float array, radians, or None
+    activations : (..., U) float array
+        As for :func:`gridstats.score`; ``(N, steps, ...)`` input is shifted along the concatenated samples.
+    n_shuffles : int, keyword-only
+        Default 100.
+    min_shift : int, samples, keyword-only
+        Smallest lag; default 5 % of the samples.
+    seed : int, keyword-only
+        Seed of the ``numpy.random.Generator`` drawing the lags; returned with them. Default 0.
+    bins, extent, hd_bins : keyword-only
+        Binning, as for :func:`gridstats.score`.
+    percentiles : sequence of floats, keyword-only
+        Default (95, 99).
+    progress : callable(done, total), optional, keyword-only
+        Called after each shuffle.
+
+    Returns
+    -------
+    thresholds : dict
+        ``per_unit[score][p]`` (U,) and ``population[score][p]`` (float) for each score in
+        ``NULL_SCORES``, with ``seed``, ``n_shuffles``, ``min_shift`` and the ``shifts`` used.
+    """
+    pos, act, _ = _split_samples(positions, activations)
+    T = pos.shape[0]
+    if int(n_shuffles) < 1:
+        raise GridstatsInputError(f"expected n_shuffles >= 1, got {n_shuffles!r}")
+    min_shift = max(1, T // 20) if min_shift is None else int(min_shift)
+    if not 1 <= min_shift <= T // 2:
+        raise GridstatsInputError(f"expected 1 <= min_shift <= {T // 2} samples (half the recording), got {min_shift}")
+    if seed is None:
+        raise GridstatsInputError("expected an int seed (it is recorded with the thresholds), got None")
+    rng = np.random.default_rng(int(seed))
+    shifts = rng.integers(min_shift, T - min_shift + 1, size=int(n_shuffles))
+    ny, nx = check_bins(bins)
+    ext = default_extent(pos) if extent is None else check_extent(extent)
+    index = _bin_index(pos, ext, ny, nx)
+    occupancy = np.bincount(index[index >= 0], minlength=ny * nx).reshape(ny, nx)
+    hd = None if headings is None else np.asarray(headings, dtype=np.float64).reshape(-1)
+    null = {k: np.full((int(n_shuffles), act.shape[1]), np.nan) for k in NULL_SCORES}
+    for i, s in enumerate(shifts):
+        # Pair activation t with position t + s: roll the bin index rather than copy the activations.
+        sums, counts = binned_sums(np.roll(index, -int(s)), act, ny * nx)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            maps = (sums / counts).reshape(-1, ny, nx)
+        g = grid_scores(maps, extent=ext)
+        null["score_60"][i] = g["score_60"]
+        null["score_90"][i] = g["score_90"]
+        null["border"][i] = border_scores(maps)["border"]
+        null["spatial_info"][i] = spatial_information(maps, occupancy)
+        if hd is not None:
+            null["mvl"][i] = hd_scores(np.roll(hd, -int(s)), act, bins=hd_bins, rayleigh=False)["mvl"]
+        if progress is not None:
+            progress(i + 1, int(n_shuffles))
+    return {
+        "seed": int(seed),
+        "n_shuffles": int(n_shuffles),
+        "min_shift": min_shift,
+        "shifts": shifts,
+        "per_unit": {k: _percentiles(v, percentiles, axis=0) for k, v in null.items()},
+        "population": {k: {p: float(t) for p, t in _percentiles(v, percentiles).items()} for k, v in null.items()},
+    }
+
+
+def null_thresholds(table, *, percentiles=(95, 99)):
+    """Population thresholds from the scores of a null network (for example the untrained model).
+
+    Parameters
+    ----------
+    table : pyarrow.Table or mapping of (U,) arrays
+        Output of :func:`gridstats.score` on the null activations.
+    percentiles : sequence of floats, keyword-only
+
+    Returns
+    -------
+    thresholds : dict
+        ``thresholds[score][p]`` (float) for each score in ``NULL_SCORES`` present in ``table``.
+    """
+    cols = table.column_names if hasattr(table, "column_names") else list(table)
+    out = {}
+    for k in NULL_SCORES:
+        if k in cols:
+            v = np.asarray(table[k], dtype=np.float64)
+            out[k] = {p: float(t) for p, t in _percentiles(v, percentiles).items()}
+    return out

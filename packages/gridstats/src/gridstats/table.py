@@ -1,0 +1,232 @@
+"""``score``: every score of every unit in one table, with a documented classification."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from importlib import metadata
+
+import numpy as np
+import pyarrow as pa
+
+from ._validation import GridstatsInputError, check_bins, check_extent
+from .fields import border_scores, field_labels, spatial_coherence
+from .gridness import grid_scores
+from .headdirection import hd_scores
+from .information import spatial_information
+from .ratemaps import _split_samples, default_extent, ratemaps
+
+__all__ = ["Thresholds", "score", "classify", "METADATA_KEY"]
+
+METADATA_KEY = b"gridstats"
+CLASSES = ("grid", "border", "head-direction", "none")
+
+
+@dataclasses.dataclass(frozen=True)
+class Thresholds:
+    """Fixed classification thresholds (a unit must also beat any null thresholds given to :func:`score`).
+
+    Attributes
+    ----------
+    grid_score : float
+        Least 60-degree gridness of a grid unit. Default 0.37.
+    grid_coherence : float
+        Least spatial coherence of a grid unit: rejects pixel noise, whose sparse-sampling SACs can score
+        above 1. Default 0.5.
+    grid_min_peaks : int
+        Least number of the six nearest SAC peaks at a common distance (``n_peaks``). Default 5.
+    border_score : float
+        Least border score of a border unit. Default 0.5 (Solstad et al. 2008).
+    border_coherence : float
+        Least spatial coherence of a border unit. Default 0.5.
+    hd_mvl : float
+        Least mean resultant length of a head-direction unit. Default 0.47.
+    hd_rayleigh_p : float
+        Largest Rayleigh p-value of a head-direction unit. Default 0.001.
+    null_percentile : int
+        Which percentile of a null (shuffles or a null file) a score must exceed. Default 95.
+    """
+
+    grid_score: float = 0.37
+    grid_coherence: float = 0.5
+    grid_min_peaks: int = 5
+    border_score: float = 0.5
+    border_coherence: float = 0.5
+    hd_mvl: float = 0.47
+    hd_rayleigh_p: float = 0.001
+    null_percentile: int = 95
+
+
+def _null_bar(name, fixed, null, shuffle, percentile, U):
+    bar = np.full(U, float(fixed))
+    for source in (null, shuffle and shuffle.get("per_unit")):
+        if source and name in source:
+            if percentile not in source[name]:
+                raise GridstatsInputError(
+                    f"expected the null thresholds to hold percentile {percentile} for {name}, "
+                    f"got {sorted(source[name])}; recompute them with that percentile"
+                )
+            bar = np.fmax(bar, np.broadcast_to(np.asarray(source[name][percentile], dtype=np.float64), (U,)))
+    return bar
+
+
+def classify(scores, *, thresholds=None, null=None, shuffle=None):
+    """Class of each unit: "grid", "border", "head-direction" or "none" (first match in that order).
+
+    Parameters
+    ----------
+    scores : mapping of (U,) arrays
+        Columns as produced by :func:`score`.
+    thresholds : Thresholds, optional, keyword-only
+    null : dict, optional, keyword-only
+        Population thresholds from :func:`gridstats.null_thresholds`.
+    shuffle : dict, optional, keyword-only
+        Output of :func:`gridstats.shuffle_thresholds` (its per-unit thresholds are used).
+
+    Returns
+    -------
+    classes : dict of (U,) arrays
+        ``class`` (str), ``is_grid``, ``is_border``, ``is_hd`` (bool) and the bars used
+        (``grid_threshold``, ``border_threshold``, ``hd_threshold``).
+    """
+    t = Thresholds() if thresholds is None else thresholds
+    s60 = np.asarray(scores["score_60"], dtype=np.float64)
+    U = s60.size
+    p = int(t.null_percentile)
+    gbar = _null_bar("score_60", t.grid_score, null, shuffle, p, U)
+    bbar = _null_bar("border", t.border_score, null, shuffle, p, U)
+    hbar = _null_bar("mvl", t.hd_mvl, null, shuffle, p, U)
+    coh = np.asarray(scores["coherence"], dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        is_grid = (s60 >= gbar) & (coh >= t.grid_coherence) & (np.asarray(scores["n_peaks"]) >= t.grid_min_peaks)
+        is_border = (np.asarray(scores["border"], dtype=np.float64) >= bbar) & (coh >= t.border_coherence)
+        mvl = np.asarray(scores["mvl"], dtype=np.float64)
+        is_hd = mvl >= hbar
+        if "rayleigh_p" in scores:
+            is_hd &= np.asarray(scores["rayleigh_p"], dtype=np.float64) <= t.hd_rayleigh_p
+    cls = np.where(is_grid, "grid", np.where(is_border, "border", np.where(is_hd, "head-direction", "none")))
+    return {"class": cls, "is_grid": is_grid, "is_border": is_border, "is_hd": is_hd,
+            "grid_threshold": gbar, "border_threshold": bbar, "hd_threshold": hbar}  # fmt: skip
+
+
+def _versions():
+    out = {}
+    for pkg in ("gridstats", "numpy", "scipy", "pyarrow"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "unknown"
+    return out
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+def score(
+    positions,
+    headings,
+    activations,
+    *,
+    bins=32,
+    extent=None,
+    sigma: float = 0.0,
+    hd_bins: int = 36,
+    nan_mode: str = "exclude",
+    min_max: bool = False,
+    thresholds: Thresholds | None = None,
+    null: dict | None = None,
+    shuffle: dict | None = None,
+    source: dict | None = None,
+):
+    """Every score of every unit, and a classification, as one table.
+
+    Parameters
+    ----------
+    positions : (..., 2) float array, metres
+    headings : (...) float array, radians, or None
+        Without headings the head-direction columns are NaN.
+    activations : (..., U) float array
+        Leading shape ``(T,)`` or ``(N, steps)``, as ``positions``.
+    bins, extent, sigma : keyword-only
+        Rate-map binning and smoothing (see :func:`gridstats.ratemaps`); the extent defaults to the
+        positions' min and max.
+    hd_bins : int, keyword-only
+        Direction bins (see :func:`gridstats.hd_scores`). Default 36.
+    nan_mode, min_max : keyword-only
+        Gridness options (see :func:`gridstats.grid_scores`).
+    thresholds : Thresholds, optional, keyword-only
+        Classification thresholds; default ``Thresholds()``.
+    null, shuffle : dict, optional, keyword-only
+        Null thresholds (:func:`gridstats.null_thresholds`, :func:`gridstats.shuffle_thresholds`) that the
+        scores must also exceed.
+    source : dict, optional, keyword-only
+        Anything to record about the input (file name, its config), stored in the metadata.
+
+    Returns
+    -------
+    table : pyarrow.Table
+        One row per unit: ``unit``, ``score_60``, ``score_90``, ``mask_60``, ``mask_90``, ``spacing``
+        (metres), ``spacing_bins``, ``orientation`` (degrees), ``n_peaks``, ``n_fields``, ``coherence``,
+        ``border``, ``border_cm``, ``border_dm``, ``spatial_info`` (bits per unit activation),
+        ``mean_activation``, ``mvl``, ``preferred_direction`` (degrees), ``rayleigh_p``, the
+        classification columns of :func:`classify`, and, when shuffles are given, ``*_p95``/``*_p99``
+        per-unit thresholds. The schema metadata key ``gridstats`` holds JSON with the configuration,
+        the thresholds, the shuffle seed and the package versions.
+    """
+    pos, act, single = _split_samples(positions, activations)
+    if single:
+        act = act.reshape(-1, 1)
+    ny, nx = check_bins(bins)
+    ext = default_extent(pos) if extent is None else check_extent(extent)
+    maps, occupancy = ratemaps(pos, act, bins=(ny, nx), extent=ext, sigma=sigma, return_occupancy=True)
+    U = maps.shape[0]
+    g = grid_scores(maps, extent=ext, nan_mode=nan_mode, min_max=min_max)
+    cols = {"unit": np.arange(U, dtype=np.int64)}
+    cols.update(g)
+    cols["n_fields"] = field_labels(maps)[1]
+    cols["coherence"] = spatial_coherence(maps)
+    cols.update(border_scores(maps))
+    cols["spatial_info"] = spatial_information(maps, occupancy)
+    occ = occupancy if occupancy.ndim == 2 else occupancy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(np.isfinite(maps), occ, 0)
+        cols["mean_activation"] = np.nansum(maps * w, axis=(-2, -1)) / w.sum(axis=(-2, -1))
+    if headings is not None:
+        hd = np.asarray(headings)
+        if hd.shape != np.shape(positions)[:-1]:
+            raise GridstatsInputError(
+                f"expected headings of shape {np.shape(positions)[:-1]} to match positions, got {hd.shape}"
+            )
+        h = hd_scores(hd.reshape(-1), act, bins=hd_bins)
+        cols["mvl"], cols["preferred_direction"], cols["rayleigh_p"] = h["mvl"], h["preferred"], h["rayleigh_p"]
+    else:
+        cols["mvl"] = cols["preferred_direction"] = cols["rayleigh_p"] = np.full(U, np.nan)
+    t = Thresholds() if thresholds is None else thresholds
+    cols.update(classify(cols, thresholds=t, null=null, shuffle=shuffle))
+    if shuffle is not None:
+        for name, per in shuffle["per_unit"].items():
+            for p, v in per.items():
+                cols[f"{name}_p{p}"] = np.asarray(v, dtype=np.float64)
+    meta = {
+        "config": {"bins": [ny, nx], "extent": [list(ext[0]), list(ext[1])], "sigma": sigma, "hd_bins": hd_bins,
+                   "nan_mode": nan_mode, "min_max": min_max, "n_samples": int(pos.shape[0]), "n_units": U},
+        "thresholds": dataclasses.asdict(t),
+        "null": null,
+        "shuffle": None if shuffle is None else {k: shuffle[k] for k in ("seed", "n_shuffles", "min_shift", "shifts")},
+        "source": source,
+        "versions": _versions(),
+    }  # fmt: skip
+    arrays = {k: pa.array(np.asarray(v)) for k, v in cols.items()}
+    table = pa.table(arrays)
+    return table.replace_schema_metadata({METADATA_KEY: json.dumps(_jsonable(meta)).encode()})
