@@ -7,6 +7,7 @@ process and each worker process creates its own (pybullet clients cannot cross p
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import sys
@@ -88,6 +89,13 @@ class PhysicsHusky:
         if missing:
             raise RuntimeError(f"husky.urdf has no joint(s) {missing}; found {sorted(names)}")
         self.wheels = [names[n] for n in LEFT_WHEELS + RIGHT_WHEELS]
+        # The hot loop calls pybullet directly: BulletClient's per-call attribute lookup costs ~7 % of a step.
+        cid = c._client
+        self._step_sim = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
+        self._base_velocity = functools.partial(pybullet.getBaseVelocity, self.robot, physicsClientId=cid)
+        self._motors = functools.partial(
+            pybullet.setJointMotorControlArray, self.robot, self.wheels, pybullet.VELOCITY_CONTROL, physicsClientId=cid
+        )
         # Sleeping bodies are not restored by restoreState, which would break determinism.
         c.changeDynamics(self.robot, -1, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING)
         self._yaw_integral = 0.0
@@ -121,13 +129,7 @@ class PhysicsHusky:
         half_sep = r.track_m * r.wheel_separation_multiplier / 2
         left = (v - omega * half_sep) / r.wheel_radius_m
         right = (v + omega * half_sep) / r.wheel_radius_m
-        self.client.setJointMotorControlArray(
-            self.robot,
-            self.wheels,
-            pybullet.VELOCITY_CONTROL,
-            targetVelocities=[left, left, right, right],
-            forces=[r.max_wheel_torque_nm] * 4,
-        )
+        self._motors(targetVelocities=[left, left, right, right], forces=[r.max_wheel_torque_nm] * 4)
 
     def reset(self, x: float, y: float, heading: float) -> None:
         """Restore the settled robot and place it at (``x``, ``y``) metres facing ``heading`` radians."""
@@ -147,15 +149,15 @@ class PhysicsHusky:
         the achieved yaw rate follows the command despite skid-steer slip (an open-loop Husky turns at only
         0.2–0.6 of the commanded rate in pybullet; docs/trajgen.md, "Calibration").
         """
-        c, r, ts = self.client, self.config.robot, self.config.physics.timestep_s
+        r, ts = self.config.robot, self.config.physics.timestep_s
         for _ in range(self.config.substeps):
             if r.yaw_kp or r.yaw_ki:
-                error = omega_cmd - c.getBaseVelocity(self.robot)[1][2]
+                error = omega_cmd - self._base_velocity()[1][2]
                 self._yaw_integral += error * ts
                 self._drive(v_cmd, omega_cmd + r.yaw_kp * error + r.yaw_ki * self._yaw_integral)
             else:
                 self._drive(v_cmd, omega_cmd)
-            c.stepSimulation()
+            self._step_sim()
 
     def pose(self) -> tuple[float, float, float]:
         """Ground-truth planar pose: x (m), y (m), yaw (rad, counter-clockwise from +x)."""
