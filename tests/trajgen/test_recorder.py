@@ -88,3 +88,17 @@ def test_noise_has_the_configured_spread_and_latency_delays_commands():
     np.testing.assert_array_equal(f["applied_cmd_ang"][:, :3], 0.0)
     # the heading follows the applied (delayed) command, not the chosen one
     np.testing.assert_allclose(f["ang_vel"], f["applied_cmd_ang"], atol=1e-4)
+
+
+@pytest.mark.parametrize("latency", [0, 2])
+def test_fused_kinematic_path_agrees_with_the_stepwise_loop(latency):
+    from trajgen.recorder import record_kinematic, record_stepwise
+
+    cfg = EnvConfig(backend="kinematic", noise=NoiseConfig(enabled=latency > 0, latency_steps=latency))
+    draws = draw_episodes(np.random.default_rng(6), 300, cfg)
+    fused = record_kinematic(draws, cfg)
+    stepwise = record_stepwise(KinematicHusky(cfg, 300), draws, cfg)
+    np.testing.assert_array_equal(fused["action"], stepwise["action"])  # the same decisions, near walls too
+    assert (fused["action"] != draws.proposals).any()
+    for k in fused:
+        np.testing.assert_allclose(fused[k], stepwise[k], atol=1e-5, err_msg=k)  # float32 rounding of ~1e-9 m

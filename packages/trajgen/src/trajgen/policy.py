@@ -75,24 +75,28 @@ class WallAvoidingRandomPolicy:
             self._offset_cache[steps] = np.cumsum(chords, axis=1)
         return self._offset_cache[steps]
 
-    def _clearance(self, pos: np.ndarray, heading: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-        """Min wall distance (…) over the predicted positions pos + e^{ih}·offsets (…, steps)."""
-        z = (pos[..., 0] + 1j * pos[..., 1])[..., None] + np.exp(1j * heading)[..., None] * offsets
-        d = wall_distance(z.real, z.imag, self.arena.half_m)
+    def _clearance(self, z: np.ndarray, u: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """Look-ahead score (…) of positions z + u·offsets (…, steps), z and u complex (x + iy, e^{ih})."""
+        p = z[..., None] + u[..., None] * offsets
+        d = wall_distance(p.real, p.imag, self.arena.half_m)
         # The worst point of the look-ahead decides; where it ties (a corner, a wall dead ahead), prefer the
         # action that ends farther out, which is what gets a robot out of a corner.
         return d.min(axis=-1) + 0.25 * d[..., -1]
 
-    def __call__(self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray) -> np.ndarray:
-        """Actions (n,) int8 for robots at ``pos`` (n, 2) m with heading ``hd`` (n,) rad, given proposals (n,)."""
-        proposal = np.asarray(proposal, dtype=np.int8)
-        nxt = (pos[:, 0] + 1j * pos[:, 1]) + np.exp(1j * hd) * self._offsets(1)[proposal, 0]
+    def choose(self, z: np.ndarray, u: np.ndarray, proposal: np.ndarray) -> np.ndarray:
+        """Actions (n,) int8 for robots at z = x + iy (n,) complex, m, with unit headings u = e^{ih} (n,)."""
+        nxt = z + u * self._offsets(1)[proposal, 0]
         danger = wall_distance(nxt.real, nxt.imag, self.arena.half_m) < self.config.margin_m
         if not danger.any():
             return proposal
         idx = np.flatnonzero(danger)
-        # (k, 7): clearance of every action for the robots in danger
-        clearance = self._clearance(pos[idx, None, :], hd[idx, None], self._offsets(self.config.lookahead_steps)[None])
+        # (k, 7): score of every action for the robots in danger
+        score = self._clearance(z[idx, None], u[idx, None], self._offsets(self.config.lookahead_steps)[None])
         out = proposal.copy()
-        out[idx] = np.argmax(clearance, axis=1).astype(np.int8)
+        out[idx] = np.argmax(score, axis=1).astype(np.int8)
         return out
+
+    def __call__(self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray) -> np.ndarray:
+        """Actions (n,) int8 for robots at ``pos`` (n, 2) m with heading ``hd`` (n,) rad, given proposals (n,)."""
+        pos = np.asarray(pos, dtype=np.float64)
+        return self.choose(pos[:, 0] + 1j * pos[:, 1], np.exp(1j * np.asarray(hd)), np.asarray(proposal, np.int8))
