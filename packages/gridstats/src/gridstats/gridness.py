@@ -24,6 +24,7 @@ from .autocorr import batch_size, sac_batch
 __all__ = ["grid_scores", "ring_correlations", "ANGLES", "sac_peaks"]
 
 ANGLES = (30, 45, 60, 90, 120, 135, 150)
+_PEAK_NAMES = ("spacing", "spacing_bins", "orientation", "n_peaks", "peak_gap", "peak_min")
 _INTERPOLATED = (30, 45, 60)
 # DeepMind adds this to the ring variance so that flat rings do not divide by zero.
 _DM_EPS = 1e-5
@@ -189,8 +190,16 @@ def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
     db[unit[keep], k[keep]] = d_bins[where[keep]]
     dm[unit[keep], k[keep]] = d_m[where[keep]]
     ang[unit[keep], k[keep]] = np.degrees(np.arctan2(dy.ravel()[where[keep]], dx.ravel()[where[keep]])) % 360.0
+    val = np.full((B, 6), np.nan)
+    val[unit[keep], k[keep]] = sac.reshape(B, -1)[unit[keep], where[keep]]
     found = np.isfinite(db)
     enough = found.sum(axis=1) >= 3
+    six = found.all(axis=1)
+    # Largest departure of the angular gaps between successive peaks from 60 degrees (hexagonal order).
+    srt = np.sort(np.where(six[:, None], ang, 0.0), axis=1)
+    gaps = np.diff(srt, axis=1, append=srt[:, :1] + 360.0)
+    peak_gap = np.where(six, np.abs(gaps - 60.0).max(axis=1), np.nan)
+    peak_min = np.where(six, np.nanmin(np.where(six[:, None], val, 0.0), axis=1), np.nan)
     med = np.full(B, np.nan)
     spacing = np.full(B, np.nan)
     if enough.any():
@@ -200,7 +209,7 @@ def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
     with np.errstate(invalid="ignore"):
         n_peaks = (np.abs(db - med[:, None]) <= tolerance * med[:, None]).sum(axis=1)
     orientation = np.where(enough, ang.min(axis=1), np.nan)
-    return spacing, med, orientation, n_peaks.astype(np.float64)
+    return spacing, med, orientation, n_peaks.astype(np.float64), peak_gap, peak_min
 
 
 def sac_peaks(sac, *, extent=None, n_bins=None, min_distance=2.0, threshold=0.0, tolerance=0.25):
@@ -235,14 +244,13 @@ def sac_peaks(sac, *, extent=None, n_bins=None, min_distance=2.0, threshold=0.0,
     bw, bh = _bin_size(extent, (n, n) if n_bins is None else n_bins)
     lead = s.shape[:-2]
     flat = s.reshape(-1, M, M)
-    res = [np.empty(flat.shape[0]) for _ in range(4)]
+    res = [np.empty(flat.shape[0]) for _ in range(len(_PEAK_NAMES))]
     step = batch_size(M)
     for start in range(0, flat.shape[0], step):
         part = _peaks_batch(flat[start : start + step], bw, bh, min_distance, threshold, tolerance)
         for r, p in zip(res, part, strict=True):
             r[start : start + step] = p
-    names = ("spacing", "spacing_bins", "orientation", "n_peaks")
-    return {k: r.reshape(lead) for k, r in zip(names, res, strict=True)}
+    return {k: r.reshape(lead) for k, r in zip(_PEAK_NAMES, res, strict=True)}
 
 
 def grid_scores(
@@ -313,7 +321,7 @@ def grid_scores(
     geom = _geometry(n, inner_radius, outer)
     radii = np.asarray(outer)
     bw, bh = _bin_size(extent, (n, n))
-    names = ("score_60", "score_90", "mask_60", "mask_90", "spacing", "spacing_bins", "orientation", "n_peaks")
+    names = ("score_60", "score_90", "mask_60", "mask_90") + _PEAK_NAMES
     res = {k: np.empty(flat.shape[0]) for k in names}
     step = batch_size(M)
 

@@ -35,6 +35,14 @@ class Thresholds:
         above 1. Default 0.5.
     grid_min_peaks : int
         Least number of the six nearest SAC peaks at a common distance (``n_peaks``). Default 5.
+    grid_max_peak_gap : float, degrees
+        Largest departure from 60 degrees of the angle between successive peaks of the six (``peak_gap``).
+        Default 15.
+    grid_min_peak_sac : float
+        Least SAC value at each of the six peaks (``peak_min``). Default 0.2.
+    grid_max_spacing : float, fraction of the map side
+        Largest grid spacing (``spacing_bins / n``): peaks farther out sit where the SAC overlaps are small
+        and noisy. Default 0.45.
     border_score : float
         Least border score of a border unit. Default 0.5 (Solstad et al. 2008).
     border_coherence : float
@@ -50,6 +58,9 @@ class Thresholds:
     grid_score: float = 0.37
     grid_coherence: float = 0.5
     grid_min_peaks: int = 5
+    grid_max_peak_gap: float = 15.0
+    grid_min_peak_sac: float = 0.2
+    grid_max_spacing: float = 0.45
     border_score: float = 0.5
     border_coherence: float = 0.5
     hd_mvl: float = 0.47
@@ -70,13 +81,15 @@ def _null_bar(name, fixed, null, shuffle, percentile, U):
     return bar
 
 
-def classify(scores, *, thresholds=None, null=None, shuffle=None):
+def classify(scores, *, n_side, thresholds=None, null=None, shuffle=None):
     """Class of each unit: "grid", "border", "head-direction" or "none" (first match in that order).
 
     Parameters
     ----------
     scores : mapping of (U,) arrays
         Columns as produced by :func:`score`.
+    n_side : int, bins, keyword-only
+        Side of the rate maps (for ``grid_max_spacing``).
     thresholds : Thresholds, optional, keyword-only
     null : dict, optional, keyword-only
         Population thresholds from :func:`gridstats.null_thresholds`.
@@ -98,7 +111,14 @@ def classify(scores, *, thresholds=None, null=None, shuffle=None):
     hbar = _null_bar("mvl", t.hd_mvl, null, shuffle, p, U)
     coh = np.asarray(scores["coherence"], dtype=np.float64)
     with np.errstate(invalid="ignore"):
-        is_grid = (s60 >= gbar) & (coh >= t.grid_coherence) & (np.asarray(scores["n_peaks"]) >= t.grid_min_peaks)
+        is_grid = (
+            (s60 >= gbar)
+            & (coh >= t.grid_coherence)
+            & (np.asarray(scores["n_peaks"]) >= t.grid_min_peaks)
+            & (np.asarray(scores["peak_gap"]) <= t.grid_max_peak_gap)
+            & (np.asarray(scores["peak_min"]) >= t.grid_min_peak_sac)
+            & (np.asarray(scores["spacing_bins"]) <= t.grid_max_spacing * n_side)
+        )
         is_border = (np.asarray(scores["border"], dtype=np.float64) >= bbar) & (coh >= t.border_coherence)
         mvl = np.asarray(scores["mvl"], dtype=np.float64)
         is_hd = mvl >= hbar
@@ -213,7 +233,7 @@ def score(
     else:
         cols["mvl"] = cols["preferred_direction"] = cols["rayleigh_p"] = np.full(U, np.nan)
     t = Thresholds() if thresholds is None else thresholds
-    cols.update(classify(cols, thresholds=t, null=null, shuffle=shuffle))
+    cols.update(classify(cols, n_side=min(ny, nx), thresholds=t, null=null, shuffle=shuffle))
     if shuffle is not None:
         for name, per in shuffle["per_unit"].items():
             for p, v in per.items():

@@ -1,0 +1,235 @@
+"""Activations files in (``.npy``, ``.npz``, HDF5, Parquet) and score tables out (Parquet, CSV).
+
+The keys are documented in docs/gridstats.md, section "Activations files".
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ._validation import GridstatsInputError, check_extent
+
+__all__ = ["read_activations", "write_table", "write_bytes", "KEYS"]
+
+KEYS = ("activations", "positions", "headings")
+SUFFIXES = (".npy", ".npz", ".h5", ".hdf5", ".parquet")
+
+
+def _decode(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.ndarray) and v.shape == ():
+        v = v.item()
+        return v.decode() if isinstance(v, bytes) else v
+    return v
+
+
+def _parse_config(v, path):
+    if v is None:
+        return None
+    v = _decode(v)
+    if isinstance(v, dict):
+        return v
+    try:
+        return json.loads(v)
+    except (TypeError, ValueError):
+        raise GridstatsInputError(f"{path}: expected 'config' to be a JSON string, got {str(v)[:60]!r}") from None
+
+
+def _read_npz(path):
+    with np.load(path, allow_pickle=False) as z:
+        names = set(z.files)
+        out = {k: z[k] for k in ("activations", "positions", "headings", "extent", "config") if k in names}
+    return out
+
+
+def _read_npy(path):
+    # A bare .npy holds only the activations; positions and headings come from siblings
+    # <stem>.positions.npy and <stem>.headings.npy.
+    out = {"activations": np.load(path, mmap_mode="r", allow_pickle=False)}
+    stem = path.name[: -len(".npy")]
+    for key in ("positions", "headings", "extent"):
+        sib = path.with_name(f"{stem}.{key}.npy")
+        if sib.exists():
+            out[key] = np.load(sib, allow_pickle=False)
+    return out
+
+
+def _read_h5(path):
+    import h5py
+
+    out = {}
+    with h5py.File(path, "r") as f:
+        for key in ("activations", "positions", "headings", "extent"):
+            if key in f:
+                out[key] = f[key][()]
+            elif key == "extent" and "extent" in f.attrs:
+                out[key] = np.asarray(f.attrs["extent"])
+        if "config" in f:
+            out["config"] = f["config"][()]
+        elif "config" in f.attrs:
+            out["config"] = f.attrs["config"]
+    return out
+
+
+def _column_to_numpy(col, name, path):
+    import pyarrow as pa
+
+    arr = col.combine_chunks() if hasattr(col, "combine_chunks") else col
+    shape = [len(arr)]
+    while pa.types.is_fixed_size_list(arr.type) or pa.types.is_list(arr.type) or pa.types.is_large_list(arr.type):
+        if pa.types.is_fixed_size_list(arr.type):
+            shape.append(arr.type.list_size)
+        else:
+            lengths = np.unique(arr.value_lengths().to_numpy(zero_copy_only=False))
+            if lengths.size != 1:
+                raise GridstatsInputError(f"{path}: expected column '{name}' with lists of one length, got {lengths}")
+            shape.append(int(lengths[0]))
+        arr = arr.flatten()
+    if arr.null_count:
+        raise GridstatsInputError(f"{path}: expected column '{name}' without nulls, got {arr.null_count}")
+    return arr.to_numpy(zero_copy_only=False).reshape(shape)
+
+
+def _read_parquet(path):
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    names = set(table.column_names)
+    out = {k: _column_to_numpy(table[k], k, path) for k in KEYS if k in names}
+    if "positions" not in out and {"x", "y"} <= names:
+        out["positions"] = np.stack(
+            [_column_to_numpy(table["x"], "x", path), _column_to_numpy(table["y"], "y", path)], axis=-1
+        )
+    meta = table.schema.metadata or {}
+    if b"extent" in meta:
+        out["extent"] = np.asarray(json.loads(meta[b"extent"]))
+    if b"config" in meta:
+        out["config"] = meta[b"config"].decode()
+    return out
+
+
+def read_activations(path, *, extent=None):
+    """Read an activations file.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.npz`` / HDF5 (``.h5``, ``.hdf5``) / Parquet with keys ``activations`` (T, U) or (N, steps, U),
+        ``positions`` (..., 2) metres, optional ``headings`` (...) radians, optional ``extent`` (2, 2)
+        metres ``[[xmin, xmax], [ymin, ymax]]`` and optional ``config`` (a JSON string). A ``.npy`` holds the
+        activations alone, with ``<stem>.positions.npy`` (and ``<stem>.headings.npy``) beside it.
+    extent : ((xmin, xmax), (ymin, ymax)), optional, keyword-only
+        Overrides the file's extent.
+
+    Returns
+    -------
+    data : dict
+        ``activations`` (T, U), ``positions`` (T, 2), ``headings`` (T,) or None (samples flattened in
+        order), ``extent`` (or None: then the scorer uses the positions' min and max), ``config`` (dict or
+        None) and ``path``.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise GridstatsInputError(f"expected an activations file, got no file at {path}")
+    suffix = path.suffix.lower()
+    readers = {".npz": _read_npz, ".npy": _read_npy, ".h5": _read_h5, ".hdf5": _read_h5, ".parquet": _read_parquet}
+    if suffix not in readers:
+        raise GridstatsInputError(f"expected a file ending in {', '.join(SUFFIXES)}, got {path.name!r}")
+    try:
+        raw = readers[suffix](path)
+    except GridstatsInputError:
+        raise
+    except (OSError, ValueError, KeyError) as exc:
+        raise GridstatsInputError(f"{path}: could not read it as {suffix} ({exc})") from None
+    for key in ("activations", "positions"):
+        if key not in raw:
+            hint = f"; put the positions in {path.stem}.positions.npy" if suffix == ".npy" else ""
+            raise GridstatsInputError(f"{path}: expected key '{key}', got keys {sorted(raw)}{hint}")
+    act = np.asarray(raw["activations"])
+    pos = np.asarray(raw["positions"])
+    if act.dtype.kind not in "fiu" or pos.dtype.kind not in "fiu":
+        raise GridstatsInputError(f"{path}: expected numeric activations and positions, got {act.dtype}, {pos.dtype}")
+    if act.ndim not in (2, 3):
+        raise GridstatsInputError(f"{path}: expected 'activations' of shape (T, U) or (N, steps, U), got {act.shape}")
+    lead = act.shape[:-1]
+    if pos.shape != lead + (2,):
+        raise GridstatsInputError(
+            f"{path}: expected 'positions' of shape {lead + (2,)} to match 'activations' {act.shape}, got {pos.shape}"
+        )
+    hd = raw.get("headings")
+    if hd is not None:
+        hd = np.asarray(hd)
+        if hd.shape != lead:
+            raise GridstatsInputError(
+                f"{path}: expected 'headings' of shape {lead} to match 'activations' {act.shape}, got {hd.shape}"
+            )
+        hd = hd.reshape(-1)
+    for key, arr in (("activations", act), ("positions", pos), ("headings", hd)):
+        if arr is not None and arr.dtype.kind == "f" and arr.size and not np.isfinite(arr).all():
+            # Reported here by name; the scorer drops the samples (ratemaps) or entries (means).
+            from ._validation import warn
+
+            warn(f"{path}: '{key}' holds {int((~np.isfinite(arr)).sum())} non-finite values")
+    ext = extent
+    if ext is None and raw.get("extent") is not None:
+        ext = np.asarray(raw["extent"], dtype=np.float64)
+    if ext is not None:
+        try:
+            ext = check_extent(ext)
+        except GridstatsInputError as exc:
+            raise GridstatsInputError(f"{path}: {exc}") from None
+    return {
+        "activations": act.reshape(-1, act.shape[-1]),
+        "positions": pos.reshape(-1, 2),
+        "headings": hd,
+        "extent": ext,
+        "config": _parse_config(raw.get("config"), path),
+        "path": str(path),
+    }
+
+
+def write_bytes(data: bytes, path) -> Path:
+    """Write ``data`` to ``path`` through a temporary name in the same directory, then rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def write_table(table, path) -> Path:
+    """Write a score table as Parquet (metadata kept) or CSV (by suffix), atomically.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+    path : str or Path
+        Ending in ``.parquet`` or ``.csv``.
+    """
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".parquet", ".csv"):
+        raise GridstatsInputError(f"expected an output ending in .parquet or .csv, got {path.name!r}")
+    if not path.parent.is_dir():
+        raise GridstatsInputError(f"expected an existing directory for {path}, got none; create {path.parent} first")
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        if suffix == ".parquet":
+            pq.write_table(table, tmp)
+        else:
+            pacsv.write_csv(table, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path

@@ -1,0 +1,135 @@
+import numpy as np
+import pytest
+from scipy import ndimage
+
+import gridstats as gs
+from gridstats.gridness import ANGLES
+
+
+def brute_ring_correlations(sac, correlation="deepmind"):
+    """DeepMind's get_grid_scores_for_mask, written out with ndimage.rotate for every angle."""
+    M = sac.shape[-1]
+    n = (M + 1) // 2
+    off = np.arange(M) - (n - 1)
+    d = np.hypot(*np.meshgrid(off, off, indexing="ij"))
+    s = np.nan_to_num(sac)
+    rots = [ndimage.rotate(s, a, reshape=False) for a in ANGLES]
+    out = np.zeros((10, 7))
+    for k, outer in enumerate(np.linspace(0.4, 1.0, 10)):
+        mask = ((d <= outer * n) & ~(d <= 0.2 * n)).astype(float)
+        area = mask.sum()
+        mean = (s * mask).sum() / area
+        c = (s - mean) * mask
+        var = (c**2).sum() / area + 1e-5
+        for j, r in enumerate(rots):
+            if correlation == "deepmind":
+                out[k, j] = (c * (r - mean) * mask).sum() / area / var
+            else:
+                out[k, j] = np.corrcoef(s[mask > 0], r[mask > 0])[0, 1]
+    return out
+
+
+def deepmind_scores(m):
+    """Full DeepMind GridScorer.get_scores semantics: zero-filled SAC, 7 rotations, 10 annuli, max."""
+    corr = brute_ring_correlations(gs.autocorrelograms(m, nan_mode="zero"))
+    c = dict(zip(ANGLES, corr.T, strict=True))
+    s60 = (c[60] + c[120]) / 2 - (c[30] + c[90] + c[150]) / 3
+    s90 = c[90] - (c[45] + c[135]) / 2
+    return s60.max(), s90.max()
+
+
+@pytest.fixture
+def smooth_maps(rng):
+    m = ndimage.gaussian_filter(rng.standard_normal((3, 13, 13)), (0, 1.5, 1.5))
+    m[1, :3, :4] = np.nan
+    m[2, rng.random((13, 13)) < 0.2] = np.nan
+    return m
+
+
+@pytest.mark.parametrize("correlation", ["deepmind", "pearson"])
+def test_ring_correlations_match_ndimage_rotate(smooth_maps, correlation):
+    sac = gs.autocorrelograms(smooth_maps)
+    rc = gs.ring_correlations(sac, correlation=correlation)
+    for i in range(3):
+        np.testing.assert_allclose(rc[i], brute_ring_correlations(sac[i], correlation), atol=1e-9, rtol=0)
+
+
+def test_ring_correlations_match_on_a_32_bin_sac(rng):
+    m = ndimage.gaussian_filter(rng.standard_normal((32, 32)), 2.0)
+    sac = gs.autocorrelograms(m)
+    np.testing.assert_allclose(gs.ring_correlations(sac), brute_ring_correlations(sac), atol=1e-9, rtol=0)
+
+
+def test_grid_scores_reproduce_deepmind(smooth_maps):
+    g = gs.grid_scores(smooth_maps, nan_mode="zero")
+    for i in range(3):
+        s60, s90 = deepmind_scores(smooth_maps[i])
+        assert g["score_60"][i] == pytest.approx(s60, abs=1e-9)
+        assert g["score_90"][i] == pytest.approx(s90, abs=1e-9)
+
+
+def test_min_max_variant_follows_its_formula(smooth_maps):
+    sac = gs.autocorrelograms(smooth_maps)
+    c = dict(zip(ANGLES, np.moveaxis(gs.ring_correlations(sac), -1, 0), strict=True))
+    s60 = (np.minimum(c[60], c[120]) - np.maximum(np.maximum(c[30], c[90]), c[150])).max(axis=-1)
+    g = gs.grid_scores(smooth_maps, sac=sac, min_max=True)
+    np.testing.assert_allclose(g["score_60"], s60, atol=1e-12)
+
+
+@pytest.mark.parametrize("spacing", [1.0, 1.4, 2.0, 2.6])
+@pytest.mark.parametrize("orientation", [0.0, 13.0, 41.0])
+def test_hexagonal_grids_score_high_and_recover_spacing_and_orientation(synth, spacing, orientation):
+    X, Y = synth.bin_centres(32)
+    m = synth.hex_grid(X, Y, spacing, orientation, phase=(0.3, -0.7))
+    g = gs.grid_scores(m, extent=synth.EXTENT)
+    assert g["score_60"] > 1.0
+    assert g["score_60"] > g["score_90"] + 0.4
+    bin_size = 6.4 / 32
+    assert abs(g["spacing"] - spacing) <= bin_size
+    diff = (g["orientation"] - orientation + 30) % 60 - 30
+    assert abs(diff) <= 4.0
+    assert g["n_peaks"] == 6
+
+
+@pytest.mark.parametrize("spacing", [1.2, 2.0])
+def test_square_grids_score_high_on_90_and_low_on_60(synth, spacing):
+    X, Y = synth.bin_centres(32)
+    g = gs.grid_scores(synth.square_grid(X, Y, spacing, 20.0), extent=synth.EXTENT)
+    assert g["score_90"] > 1.0
+    assert g["score_60"] < 0.1
+
+
+def test_place_field_band_and_noise_score_low(synth, rng):
+    X, Y = synth.bin_centres(32)
+    place = np.exp(-((X - 0.5) ** 2 + (Y + 0.4) ** 2) / (2 * 0.6**2))
+    band = np.cos(2 * np.pi * (np.cos(0.4) * X + np.sin(0.4) * Y) / 1.5)
+    noise = rng.standard_normal((32, 32))
+    g = gs.grid_scores(np.stack([place, band, noise]))
+    assert (g["score_60"] < 0.3).all()
+
+
+def test_nan_holes_are_scored_not_propagated(synth):
+    X, Y = synth.bin_centres(32)
+    m = synth.hex_grid(X, Y, 1.6, 10.0)
+    m[5:9, 20:26] = np.nan
+    g = gs.grid_scores(m)
+    assert g["score_60"] > 0.8
+
+
+def test_degenerate_maps_give_nan_with_one_warning():
+    m = np.stack([np.zeros((8, 8)), np.full((8, 8), np.nan)])
+    with pytest.warns(gs.GridstatsWarning, match="grid scores are NaN"):
+        g = gs.grid_scores(m)
+    assert np.isnan(g["score_60"]).all() and np.isnan(g["score_90"]).all()
+
+
+def test_threads_do_not_change_results(rng):
+    m = ndimage.gaussian_filter(rng.standard_normal((100, 16, 16)), (0, 1, 1))
+    a, b = gs.grid_scores(m, workers=1), gs.grid_scores(m, workers=2)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_non_square_maps_are_rejected():
+    with pytest.raises(gs.GridstatsInputError, match="square"):
+        gs.grid_scores(np.zeros((8, 9)))
