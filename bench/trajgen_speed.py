@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import resource
 import tempfile
 import time
@@ -25,15 +26,16 @@ from trajgen.dataset import generate
 from trajgen.recorder import draw_episodes, make_backend, record
 
 
-def physics_rate(cfg: EnvConfig, n: int) -> float:
+def physics_rate(cfg: EnvConfig, n: int) -> tuple[float, float]:
+    """Trajectories per wall-clock second and per CPU second of this process (robust on a loaded machine)."""
     backend = make_backend(cfg)
     draws = draw_episodes(np.random.default_rng(0), n, cfg)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     for i in range(n):
         record(backend, draws[i : i + 1], cfg)
-    rate = n / (time.perf_counter() - t)
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
     backend.close()
-    return rate
+    return n / wall, n / cpu
 
 
 def kinematic_rate(n: int, repeats: int = 3) -> float:
@@ -47,13 +49,20 @@ def kinematic_rate(n: int, repeats: int = 3) -> float:
     return best
 
 
-def dataset_rate(cfg: GenerationConfig, workers: int) -> tuple[float, float]:
+def _cpu_seconds() -> float:
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def dataset_rate(cfg: GenerationConfig, workers: int) -> tuple[float, float, float]:
+    """Trajectories per wall second, per CPU second (all processes), and bytes written."""
     with tempfile.TemporaryDirectory() as d:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), _cpu_seconds()
         generate(cfg, Path(d) / "ds", workers=workers)
-        el = time.perf_counter() - t
+        wall, cpu = time.perf_counter() - t, _cpu_seconds() - c
         size = sum(p.stat().st_size for p in (Path(d) / "ds").rglob("*.parquet"))
-    return cfg.n_shards * cfg.per_shard / el, size
+    n = cfg.n_shards * cfg.per_shard
+    return n / wall, n / cpu, size
 
 
 def main():
@@ -66,25 +75,30 @@ def main():
     naive = dataclasses.replace(
         default, physics=PhysicsConfig(timestep_s=1 / 240, solver_iterations=50, merge_fixed_links=False)
     )
-    r_default = physics_rate(default, n)
-    r_naive = physics_rate(naive, max(4, n // 6))
-    print(f"physics, 1 core, default (1/30 s, 10 iters, merged): {r_default:7.1f} trajectories/s of 100 steps")
-    print(f"physics, 1 core, naive (1/240 s, 50 iters, unmerged): {r_naive:7.1f} trajectories/s   ratio {r_default / r_naive:.1f}x")
+    (w_default, c_default), (w_naive, c_naive) = physics_rate(default, n), physics_rate(naive, max(4, n // 6))
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print("physics, 1 process, 100-step trajectories      per wall s   per CPU s")
+    print(f"  default (1/30 s, 10 iters, merged):         {w_default:9.1f}  {c_default:9.1f}")
+    print(f"  naive (1/240 s, 50 iters, unmerged):        {w_naive:9.1f}  {c_naive:9.1f}"
+          f"   ratio default/naive {c_default / c_naive:.1f}x (CPU)")
 
     gen = GenerationConfig(n_shards=4, per_shard=n // 2)
-    one, _ = dataset_rate(gen, 1)
-    two, size = dataset_rate(gen, 2)
+    w1, c1, _ = dataset_rate(gen, 1)
+    w2, c2, size = dataset_rate(gen, 2)
     kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"physics dataset, 1 worker:  {one:7.1f} trajectories/s (incl. writing)")
-    print(f"physics dataset, 2 workers: {two:7.1f} trajectories/s   scaling {two / one:.2f}x on 2 workers")
+    print(f"physics dataset incl. writing, 1 worker:     {w1:9.1f}  {c1:9.1f}")
+    print(f"physics dataset incl. writing, 2 workers:    {w2:9.1f}  {c2:9.1f}   wall-clock scaling {w2 / w1:.2f}x")
     print(f"Parquet size: {size / (gen.n_shards * gen.per_shard) / 1e3:.2f} kB per trajectory")
     print(f"peak RSS of a worker process: {kids:.0f} MB; of this process: "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
     k = kinematic_rate(20_000)
-    kgen, ksize = dataset_rate(GenerationConfig(env=EnvConfig(backend="kinematic"), n_shards=4, per_shard=20_000), 1)
-    print(f"kinematic, 1 core, stepping 20k at once: {k:9.0f} trajectories/s   ratio to physics default {k / r_default:.0f}x")
-    print(f"kinematic dataset, 1 worker (4 shards x 20k, Parquet): {kgen:9.0f} trajectories/s")
+    kin = GenerationConfig(env=EnvConfig(backend="kinematic"), n_shards=4, per_shard=20_000)
+    kw1, kc1, _ = dataset_rate(kin, 1)
+    kw2, kc2, _ = dataset_rate(kin, 2)
+    print(f"kinematic, 1 process, stepping 20k at once: {k:9.0f} per wall s   ratio to physics {k / w_default:.0f}x")
+    print(f"kinematic dataset (4 shards x 20k, Parquet), 1 worker:  {kw1:9.0f}  {kc1:9.0f}")
+    print(f"kinematic dataset (4 shards x 20k, Parquet), 2 workers: {kw2:9.0f}  {kc2:9.0f}")
 
 
 if __name__ == "__main__":

@@ -97,3 +97,21 @@ def test_help_explains_the_options():
     out = run("generate", "--help", check_rc=0).stdout
     for word in ("--shard-range", "--workers", "--backend", "m/s", "seconds"):
         assert word in out
+
+
+def test_config_file_and_set_overrides(tmp_path):
+    cfg = json.loads(run("config", check_rc=0).stdout)
+    assert cfg["n_shards"] == 100 and cfg["env"]["dt_s"] == 0.2 and cfg["env"]["physics"]["timestep_s"] == 1 / 30
+    cfg["env"]["backend"] = "kinematic"
+    cfg["env"]["n_steps"] = 7
+    cfg["n_shards"], cfg["per_shard"] = 2, 3
+    path = tmp_path / "cfg.json"
+    path.write_text(json.dumps(cfg))
+    out = tmp_path / "ds"
+    run("generate", "--out", out, "--config", path, "--set", "env.policy.margin_m=0.6", "--seed", 4, "-q", check_rc=0)
+    m = load_manifest(out)
+    assert m["T"] == 7 and m["seed"] == 4 and m["config"]["env"]["policy"]["margin_m"] == 0.6
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    p = run("generate", "--out", tmp_path / "x", "--config", bad)
+    assert p.returncode == 1 and "is not valid JSON" in p.stderr
