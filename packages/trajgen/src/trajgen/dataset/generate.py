@@ -6,7 +6,6 @@ import json
 import multiprocessing as mp
 import os
 import queue
-import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -183,6 +182,15 @@ def parse_shard_range(text: str | None, n_shards: int) -> range:
     return range(a, b)
 
 
+def _drain(q) -> int:
+    total = 0
+    while True:
+        try:
+            total += q.get_nowait()
+        except queue.Empty:
+            return total
+
+
 def _worker(cfg: GenerationConfig, spec: ShardSpec, out: str, q) -> dict:
     return generate_shard(cfg, spec, Path(out), progress=(lambda k: q.put(k)) if q is not None else None)
 
@@ -245,19 +253,9 @@ def generate(
                 finished, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
                 for f in finished:
                     f.result()  # re-raise a worker's error here
-                while True:
-                    try:
-                        done += q.get_nowait()
-                    except queue.Empty:
-                        break
+                done += _drain(q)  # manager-queue puts are synchronous, so a finished shard's ticks are all in
                 if on_progress:
                     on_progress(done, total)
-            time.sleep(0.05)
-            while True:
-                try:
-                    done += q.get_nowait()
-                except queue.Empty:
-                    break
     if on_progress:
         on_progress(total, total)
     manifest = None
