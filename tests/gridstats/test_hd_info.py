@@ -61,7 +61,7 @@ def test_skaggs_information_matches_formula_with_unvisited_bins(rng):
     lam[occ == 0] = np.nan
     p = occ / occ.sum()
     mean = np.nansum(p * lam)
-    ref = sum(p[i] * lam[i] / mean * np.log2(lam[i] / mean) for i in zip(*np.nonzero(occ)) if lam[i] > 0)
+    ref = sum(p[i] * lam[i] / mean * np.log2(lam[i] / mean) for i in zip(*np.nonzero(occ), strict=True) if lam[i] > 0)
     assert gs.spatial_information(lam, occ) == pytest.approx(ref, rel=1e-12)
 
 

@@ -1,0 +1,91 @@
+import json
+
+import numpy as np
+import pytest
+
+import gridstats as gs
+
+
+def make_population(synth, rng, T=120_000):
+    pos, hd = synth.random_walk(T, rng)
+    X, Y = pos[:, 0], pos[:, 1]
+    units = []
+    for s, o in zip(np.linspace(1.0, 2.6, 12), np.linspace(0, 55, 12), strict=True):
+        units.append(np.maximum(synth.hex_grid(X, Y, s, o, rng.uniform(-1, 1, 2)), 0))
+    for k in range(8):
+        wall = [X + 3.2, 3.2 - X, Y + 3.2, 3.2 - Y][k % 4]
+        units.append(np.exp(-wall / 0.3))
+    for k in range(8):
+        units.append(np.exp(3.0 * np.cos(hd - k * np.pi / 4)))
+    for _ in range(8):
+        units.append(rng.uniform(0, 1, T))
+    act = np.stack(units, axis=1) + 0.2 * rng.standard_normal((T, len(units)))
+    truth = ["grid"] * 12 + ["border"] * 8 + ["head-direction"] * 8 + ["none"] * 8
+    return pos, hd, act.astype(np.float32), truth
+
+
+def test_synthetic_population_is_classified(synth, rng):
+    pos, hd, act, truth = make_population(synth, rng)
+    t = gs.score(pos, hd, act, extent=synth.EXTENT)
+    assert t.num_rows == act.shape[1]
+    assert t.column("class").to_pylist() == truth
+    spacing = np.asarray(t["spacing"])[:12]
+    np.testing.assert_allclose(spacing, np.linspace(1.0, 2.6, 12), atol=0.2)
+
+
+def test_metadata_records_config_thresholds_and_versions(synth, rng):
+    pos, hd = synth.random_walk(5000, rng)
+    t = gs.score(pos, None, rng.standard_normal((5000, 3)), bins=16, source={"file": "x.npz"})
+    meta = json.loads(t.schema.metadata[b"gridstats"])
+    assert meta["config"]["bins"] == [16, 16] and meta["config"]["n_units"] == 3
+    assert meta["thresholds"]["grid_score"] == gs.Thresholds().grid_score
+    assert set(meta["versions"]) == {"gridstats", "numpy", "scipy", "pyarrow"}
+    assert meta["source"] == {"file": "x.npz"}
+    assert np.isnan(np.asarray(t["mvl"])).all()  # no headings, no HD scores
+
+
+@pytest.mark.parametrize("kind", ["white", "smooth1", "smooth2"])
+def test_noise_maps_are_rarely_classified_as_grid(synth, rng, kind):
+    # 40 samples per bin on average at 32 x 32 bins.
+    T, U = 40_000, 600
+    pos, hd = synth.random_walk(T, rng)
+    act = rng.standard_normal((T, U), dtype=np.float32)
+    if kind != "white":
+        # Smooth random maps (sigma 1 or 2 bins at 32 bins) under the sample noise.
+        sigma = {"smooth1": 4.0, "smooth2": 8.0}[kind]
+        act = synth.sample(synth.smooth_field(rng, U, sigma=sigma), pos).astype(np.float32) + 0.5 * act
+    t = gs.score(pos, hd, act, extent=synth.EXTENT)
+    s60 = np.asarray(t["score_60"])
+    rate = np.mean(np.asarray(t["is_grid"]))
+    assert rate < 0.01
+    if kind != "white":
+        # gridness alone would be fooled: the extra criteria do the work
+        assert np.mean(s60 >= gs.Thresholds().grid_score) > 0.05
+
+
+def test_null_thresholds_raise_the_bar(synth, rng):
+    pos, hd, act, truth = make_population(synth, rng, T=60_000)
+    t = gs.score(pos, hd, act, extent=synth.EXTENT)
+    null = gs.null_thresholds(t)
+    assert null["score_60"][95] == pytest.approx(np.nanpercentile(np.asarray(t["score_60"]), 95))
+    t2 = gs.score(pos, hd, act, extent=synth.EXTENT, null=null)
+    bar = np.asarray(t2["grid_threshold"])
+    assert (bar == max(gs.Thresholds().grid_score, null["score_60"][95])).all()
+    assert np.asarray(t2["is_grid"]).sum() < np.asarray(t["is_grid"]).sum()
+
+
+def test_shuffle_thresholds_are_seeded_and_separate_grids_from_noise(synth, rng):
+    pos, hd, act, truth = make_population(synth, rng, T=40_000)
+    sub = act[:, [0, 5, 12, 20, 28, 30]]
+    a = gs.shuffle_thresholds(pos, hd, sub, n_shuffles=8, seed=3, extent=synth.EXTENT)
+    b = gs.shuffle_thresholds(pos, hd, sub, n_shuffles=8, seed=3, extent=synth.EXTENT)
+    np.testing.assert_array_equal(a["shifts"], b["shifts"])
+    assert a["seed"] == 3 and (a["shifts"] >= a["min_shift"]).all()
+    np.testing.assert_array_equal(a["per_unit"]["score_60"][95], b["per_unit"]["score_60"][95])
+    t = gs.score(pos, hd, sub, extent=synth.EXTENT, shuffle=a)
+    s60 = np.asarray(t["score_60"])
+    p95 = np.asarray(t["score_60_p95"])
+    assert (s60[:2] > p95[:2]).all()  # grid units beat their own shuffles
+    mvl, mvl95 = np.asarray(t["mvl"]), np.asarray(t["mvl_p95"])
+    assert mvl[3] > mvl95[3]  # the head-direction unit too
+    assert json.loads(t.schema.metadata[b"gridstats"])["shuffle"]["seed"] == 3
