@@ -34,7 +34,7 @@ def nonnegative(maps):
     return maps - lo
 
 
-def field_labels(maps, *, threshold=0.3, min_area=0.02):
+def field_labels(maps, *, threshold=0.3, min_area=0.005):
     """Label the firing fields of each map.
 
     A field is a 4-connected group of visited bins whose rate is at least ``threshold`` times the map's
@@ -47,8 +47,8 @@ def field_labels(maps, *, threshold=0.3, min_area=0.02):
     threshold : float, keyword-only
         Fraction of the peak rate. Default 0.3 (Solstad et al. 2008).
     min_area : float, keyword-only
-        Smallest field as a fraction of the ``ny * nx`` bins. Default 0.02 (200 cm² of a 1 m² box, as in
-        Solstad et al. 2008); at 32 x 32 bins that is 21 bins.
+        Smallest field as a fraction of the ``ny * nx`` bins. Default 0.005 (5 bins at 32 x 32), small
+        enough for the fields of fine grids; :func:`border_scores` uses Solstad's larger 0.02.
 
     Returns
     -------
@@ -95,8 +95,11 @@ def border_scores(maps, *, threshold=0.3, min_area=0.02):
     ----------
     maps : (..., ny, nx) float array
         Rate maps covering the whole arena (the map edges are the walls), NaN where unvisited.
-    threshold, min_area : float, keyword-only
-        Field definition, see :func:`field_labels`.
+    threshold : float, keyword-only
+        Field threshold, fraction of the peak rate (see :func:`field_labels`). Default 0.3.
+    min_area : float, keyword-only
+        Smallest field, fraction of the map's bins. Default 0.02 (200 cm² of a 1 m² box, as in Solstad et
+        al. 2008; 21 bins at 32 x 32).
 
     Returns
     -------

@@ -1,0 +1,218 @@
+"""The ``gridstats`` command: score, plot and report an activations file."""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+app = typer.Typer(
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    no_args_is_help=True,
+    help="Spatial-tuning scores (gridness, border, head direction, spatial information) of an activations "
+    "file (.npz, .h5, .parquet or .npy with keys activations, positions, headings; see docs/gridstats.md).",
+)
+
+FILE_ARG = typer.Argument(help="Activations file: .npz, .h5/.hdf5, .parquet, or .npy (+ <stem>.positions.npy).")
+EXTENT = typer.Option(
+    None, "--extent", metavar="XMIN,XMAX,YMIN,YMAX",
+    help="Arena in metres. Default: the file's 'extent' key, else the positions' min and max.",
+)  # fmt: skip
+BINS = typer.Option(32, "--bins", min=2, help="Spatial bins per side.")
+SIGMA = typer.Option(0.0, "--sigma", min=0.0, help="NaN-aware Gaussian smoothing of the rate maps, in bins.")
+HD_BINS = typer.Option(36, "--hd-bins", min=4, help="Head-direction bins over 360 degrees.")
+NAN_MODE = typer.Option("exclude", "--nan-mode", help="SAC: 'exclude' unvisited bins, or 'zero' (DeepMind).")
+NULL = typer.Option(
+    None, "--null", help="Null activations file (e.g. the untrained network): units must also beat its 95th percentile."
+)
+SHUFFLES = typer.Option(0, "--shuffles", min=0, help="Circular-shift shuffles for per-unit 95th/99th percentiles.")
+SEED = typer.Option(0, "--seed", help="Seed of the shuffles (recorded in the table's metadata).")
+TOP = typer.Option(16, "--top", min=1, help="Units per figure.")
+FIG_DIR = typer.Option(Path("figs"), "--out", "-o", help="Directory for the PNG and PDF figures.")
+
+
+class _CliError(Exception):
+    pass
+
+
+def _say(msg: str) -> None:
+    print(f"gridstats: {msg}", file=sys.stderr)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    _say(f"warning: {message}")
+
+
+def _parse_extent(text):
+    if text is None:
+        return None
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 4:
+        raise _CliError(f"expected --extent XMIN,XMAX,YMIN,YMAX in metres, got {text!r}")
+    return ((v[0], v[1]), (v[2], v[3]))
+
+
+def _progress():
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                    transient=True, disable=not sys.stderr.isatty())  # fmt: skip
+
+
+def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, shuffles=0, seed=0, progress=None):
+    from . import io
+    from .shuffle import null_thresholds, shuffle_thresholds
+    from .table import score
+
+    def step(task, text):
+        if progress is not None:
+            progress.update(task, description=text)
+            progress.advance(task)
+
+    task = progress.add_task("reading", total=3 + (null is not None) + (shuffles > 0)) if progress else None
+    data = io.read_activations(file, extent=_parse_extent(extent))
+    if data["extent"] is None:
+        from .ratemaps import default_extent
+
+        data["extent"] = default_extent(data["positions"])
+    kw = dict(bins=bins, extent=data["extent"], sigma=sigma, hd_bins=hd_bins, nan_mode=nan_mode)
+    null_thr = None
+    if null is not None:
+        step(task, f"scoring null file {Path(null).name}")
+        nd = io.read_activations(null, extent=data["extent"])
+        null_thr = null_thresholds(score(nd["positions"], nd["headings"], nd["activations"], **kw))
+    shuf = None
+    if shuffles > 0:
+        step(task, f"{shuffles} shuffles")
+        sub = progress.add_task("shuffles", total=shuffles) if progress else None
+        shuf = shuffle_thresholds(
+            data["positions"], data["headings"], data["activations"], n_shuffles=shuffles, seed=seed,
+            bins=bins, extent=data["extent"], hd_bins=hd_bins,
+            progress=(lambda i, n: progress.update(sub, completed=i)) if progress else None,
+        )  # fmt: skip
+    step(task, "scoring")
+    source = {"file": str(file), "null_file": None if null is None else str(null), "config": data["config"]}
+    table = score(data["positions"], data["headings"], data["activations"], null=null_thr, shuffle=shuf,
+                  source=source, **kw)  # fmt: skip
+    step(task, "done")
+    return data, table
+
+
+def _guard(fn):
+    """Run a command body; turn expected failures into one line on stderr and exit status 2."""
+    from ._validation import GridstatsInputError
+
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        try:
+            return fn()
+        except (GridstatsInputError, _CliError, OSError, ValueError) as exc:
+            _say(f"error: {exc}")
+            raise typer.Exit(2) from None
+        except MemoryError:
+            _say("error: out of memory; score fewer units at a time or use float32 activations")
+            raise typer.Exit(2) from None
+
+
+@app.command("score")
+def score_cmd(
+    file: Annotated[Path, FILE_ARG],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output table: .parquet (keeps metadata) or .csv.")],
+    extent: str = EXTENT,
+    bins: int = BINS,
+    sigma: float = SIGMA,
+    hd_bins: int = HD_BINS,
+    nan_mode: str = NAN_MODE,
+    null: Path = NULL,
+    shuffles: int = SHUFFLES,
+    seed: int = SEED,
+):
+    """Score every unit and write one row per unit, with its class (grid, border, head-direction, none)."""
+
+    def body():
+        from .io import write_table
+
+        if out.suffix.lower() not in (".parquet", ".csv"):
+            raise _CliError(f"expected --out ending in .parquet or .csv, got {out.name!r}")
+        with _progress() as p:
+            _, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, null=null,
+                                       shuffles=shuffles, seed=seed, progress=p)  # fmt: skip
+        write_table(table, out)
+        classes = table["class"].to_pylist()
+        summary = ", ".join(f"{c}: {classes.count(c)}" for c in ("grid", "border", "head-direction", "none"))
+        print(f"wrote {out} ({table.num_rows} units; {summary})")
+
+    _guard(body)
+
+
+@app.command("plot")
+def plot_cmd(
+    file: Annotated[Path, FILE_ARG],
+    out: Path = FIG_DIR,
+    top: int = TOP,
+    extent: str = EXTENT,
+    bins: int = BINS,
+    sigma: float = SIGMA,
+    hd_bins: int = HD_BINS,
+    nan_mode: str = NAN_MODE,
+):
+    """Rate maps and autocorrelograms of the top units by gridness, border maps and polar HD plots."""
+
+    def body():
+        from .report import make_figures
+
+        out.mkdir(parents=True, exist_ok=True)
+        with _progress() as p:
+            data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, progress=p)
+        figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins)
+        for paths in figs.values():
+            print("wrote " + ", ".join(str(x) for x in paths))
+
+    _guard(body)
+
+
+@app.command("report")
+def report_cmd(
+    file: Annotated[Path, FILE_ARG],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Directory for report.html, scores.parquet, figures.")],
+    top: int = TOP,
+    extent: str = EXTENT,
+    bins: int = BINS,
+    sigma: float = SIGMA,
+    hd_bins: int = HD_BINS,
+    nan_mode: str = NAN_MODE,
+    null: Path = NULL,
+    shuffles: int = SHUFFLES,
+    seed: int = SEED,
+):
+    """A self-contained HTML page with the class counts, every figure and the score table."""
+
+    def body():
+        from .io import write_table
+        from .report import make_figures, write_report
+
+        out.mkdir(parents=True, exist_ok=True)
+        with _progress() as p:
+            data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, null=null,
+                                          shuffles=shuffles, seed=seed, progress=p)  # fmt: skip
+        write_table(table, out / "scores.parquet")
+        figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins)
+        print(f"wrote {write_report(data, table, figs, out)}")
+
+    _guard(body)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,143 @@
+"""Figures from arrays: rate-map grids, autocorrelogram grids and polar tuning curves (matplotlib, Agg).
+
+Nothing here touches pyplot's global state: figures are ``matplotlib.figure.Figure`` objects drawn on an
+Agg canvas, so the module works headless and in threads.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .io import write_bytes
+
+__all__ = ["ratemap_grid", "sac_grid", "polar_grid", "save_figure"]
+
+
+def _layout(n, ncols, size=2.2, polar=False):
+    ncols = max(1, min(ncols, n))
+    nrows = max(1, int(np.ceil(n / ncols)))
+    fig = Figure(figsize=(size * ncols, size * nrows + 0.3), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False, subplot_kw={"projection": "polar"} if polar else None)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    return fig, axes.ravel()[:n]
+
+
+def _cmap(name):
+    from matplotlib import colormaps
+
+    cmap = colormaps[name].copy()
+    cmap.set_bad("white")
+    return cmap
+
+
+def ratemap_grid(maps, titles, *, extent=None, ncols=4, suptitle=None):
+    """Grid of rate maps.
+
+    Parameters
+    ----------
+    maps : (K, ny, nx) float array
+        Row = y bin, NaN (white) where unvisited; each map has its own colour scale (min to max).
+    titles : sequence of K str
+    extent : ((xmin, xmax), (ymin, ymax)) metres, optional, keyword-only
+        Axis coordinates; default bins.
+    ncols : int, keyword-only
+    suptitle : str, optional, keyword-only
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    """
+    maps = np.asarray(maps, dtype=np.float64)
+    fig, axes = _layout(len(maps), ncols)
+    ext = None if extent is None else (extent[0][0], extent[0][1], extent[1][0], extent[1][1])
+    for ax, m, t in zip(axes, maps, titles, strict=True):
+        ax.imshow(m, origin="lower", cmap=_cmap("viridis"), extent=ext, interpolation="nearest")
+        ax.set_title(t, fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    return fig
+
+
+def sac_grid(sacs, titles, *, ncols=4, suptitle=None):
+    """Grid of spatial autocorrelograms, masked outside the largest gridness annulus (radius n bins).
+
+    Parameters
+    ----------
+    sacs : (K, 2n - 1, 2n - 1) float array
+        Shown on a fixed [-1, 1] diverging scale.
+    titles : sequence of K str
+    ncols : int, keyword-only
+    suptitle : str, optional, keyword-only
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    """
+    sacs = np.array(sacs, dtype=np.float64)
+    M = sacs.shape[-1]
+    n = (M + 1) // 2
+    off = np.arange(M) - (n - 1)
+    outside = np.hypot(*np.meshgrid(off, off, indexing="ij")) > n
+    sacs[:, outside] = np.nan
+    fig, axes = _layout(len(sacs), ncols)
+    for ax, s, t in zip(axes, sacs, titles, strict=True):
+        ax.imshow(s, origin="lower", cmap=_cmap("RdBu_r"), vmin=-1, vmax=1, interpolation="nearest")
+        ax.set_title(t, fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_frame_on(False)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    return fig
+
+
+def polar_grid(tuning, centres, titles, *, ncols=4, suptitle=None):
+    """Polar plots of head-direction tuning curves.
+
+    Parameters
+    ----------
+    tuning : (K, bins) float array
+        Mean activation per direction bin (NaN gaps are left open).
+    centres : (bins,) float array, radians
+        Bin centres, counter-clockwise from +x (east).
+    titles : sequence of K str
+    ncols : int, keyword-only
+    suptitle : str, optional, keyword-only
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    """
+    tuning = np.asarray(tuning, dtype=np.float64)
+    fig, axes = _layout(len(tuning), ncols, polar=True)
+    th = np.append(centres, centres[0] + 2 * np.pi)
+    for ax, r, t in zip(axes, tuning, titles, strict=True):
+        lo = np.nanmin(r) if np.isfinite(r).any() else 0.0
+        rr = np.append(r, r[0]) - min(lo, 0.0)  # radii must be >= 0
+        ax.plot(th, rr, color="tab:blue", lw=1.2)
+        ax.fill(th, np.nan_to_num(rr), color="tab:blue", alpha=0.2)
+        ax.set_title(t, fontsize=8)
+        ax.set_yticklabels([])
+        ax.tick_params(labelsize=6)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    return fig
+
+
+def save_figure(fig, stem, *, formats=("png", "pdf"), dpi=110):
+    """Write ``fig`` as ``stem.png`` and ``stem.pdf`` (each through a temporary name); return the paths."""
+    paths = []
+    for fmt in formats:
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=dpi)
+        paths.append(write_bytes(buf.getvalue(), Path(f"{stem}.{fmt}")))
+    return paths

@@ -1,0 +1,122 @@
+"""Figures of the best units of each class, and a self-contained HTML report."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import plots
+from .autocorr import autocorrelograms
+from .headdirection import hd_scores
+from .io import write_bytes
+from .ratemaps import ratemaps
+from .table import METADATA_KEY
+
+__all__ = ["make_figures", "write_report"]
+
+_COLUMNS = ("unit", "class", "score_60", "score_90", "spacing", "orientation", "n_peaks", "n_fields", "coherence",
+            "border", "mvl", "preferred_direction", "spatial_info")  # fmt: skip
+
+
+def _top(values, k):
+    v = np.asarray(values, dtype=np.float64)
+    order = np.argsort(np.where(np.isnan(v), np.inf, -v), kind="stable")  # NaN last
+    return order[: min(k, int(np.isfinite(v).sum()))]
+
+
+def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36):
+    """Write the figures for a scored activations file.
+
+    Parameters
+    ----------
+    data : dict
+        From :func:`gridstats.io.read_activations` (``extent`` filled in).
+    table : pyarrow.Table
+        From :func:`gridstats.score` on the same data.
+    top : int, keyword-only
+        Units per figure. Default 16.
+    out_dir : path, keyword-only
+        Existing directory; figures are ``<name>.png`` and ``<name>.pdf``.
+    bins, sigma, hd_bins : keyword-only
+        As used for the table.
+
+    Returns
+    -------
+    figures : dict
+        Figure name -> list of written paths: ``grid_ratemaps`` and ``grid_sacs`` (top units by 60-degree
+        gridness, the paper's Figures 10 and 11), ``border_ratemaps`` (top by border score) and
+        ``hd_polar`` (top by resultant length, when headings are present).
+    """
+    out_dir = Path(out_dir)
+    ext = data["extent"]
+    col = {k: np.asarray(table[k]) for k in table.column_names if k != "class"}
+    cls = table["class"].to_pylist()
+    out = {}
+    idx = _top(col["score_60"], top)
+    if idx.size:
+        maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
+        titles = [f"u{u} {cls[u]}\ng60 {col['score_60'][u]:.2f} g90 {col['score_90'][u]:.2f} sp {col['spacing'][u]:.2f}m"
+                  for u in idx]  # fmt: skip
+        fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by 60° gridness")
+        out["grid_ratemaps"] = plots.save_figure(fig, out_dir / "grid_ratemaps")
+        fig = plots.sac_grid(autocorrelograms(maps), titles, suptitle="Autocorrelograms, top units by 60° gridness")
+        out["grid_sacs"] = plots.save_figure(fig, out_dir / "grid_sacs")
+    idx = _top(col["border"], top)
+    if idx.size:
+        maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
+        titles = [f"u{u} {cls[u]}\nb {col['border'][u]:.2f} cM {col['border_cm'][u]:.2f}" for u in idx]
+        fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by border score")
+        out["border_ratemaps"] = plots.save_figure(fig, out_dir / "border_ratemaps")
+    if data.get("headings") is not None:
+        idx = _top(col["mvl"], top)
+        if idx.size:
+            h = hd_scores(data["headings"], data["activations"][:, idx], bins=hd_bins, rayleigh=False)
+            titles = [f"u{u} {cls[u]}\nR {col['mvl'][u]:.2f} at {round(col['preferred_direction'][u]) % 360}°" for u in idx]
+            fig = plots.polar_grid(h["tuning"], h["bin_centres"], titles, suptitle="Head-direction tuning, top units")
+            out["hd_polar"] = plots.save_figure(fig, out_dir / "hd_polar")
+    return out
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return "" if np.isnan(v) else f"{v:.3f}"
+    return html.escape(str(v))
+
+
+def write_report(data, table, figures, out_dir):
+    """Write ``report.html`` into ``out_dir``: summary, class counts, every figure (embedded), the table.
+
+    Returns
+    -------
+    path : Path
+    """
+    meta = json.loads(table.schema.metadata[METADATA_KEY])
+    classes = table["class"].to_pylist()
+    counts = {c: classes.count(c) for c in ("grid", "border", "head-direction", "none")}
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'><title>gridstats report</title>",
+        "<style>body{font-family:sans-serif;margin:2em;max-width:1200px}table{border-collapse:collapse;"
+        "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}img{max-width:100%}"
+        "pre{background:#f4f4f4;padding:1em;font-size:11px}</style></head><body>",
+        f"<h1>gridstats report: {html.escape(Path(data['path']).name)}</h1>",
+        f"<p>{meta['config']['n_units']} units, {meta['config']['n_samples']} samples, "
+        f"{meta['config']['bins'][0]}×{meta['config']['bins'][1]} bins over extent {meta['config']['extent']} m.</p>",
+        "<h2>Classes</h2><ul>" + "".join(f"<li>{k}: {v}</li>" for k, v in counts.items()) + "</ul>",
+    ]
+    for name, paths in figures.items():
+        png = next(p for p in paths if str(p).endswith(".png"))
+        b64 = base64.b64encode(Path(png).read_bytes()).decode()
+        pdf = next((p for p in paths if str(p).endswith(".pdf")), None)
+        link = f" (<a href='{Path(pdf).name}'>PDF</a>)" if pdf else ""
+        parts.append(f"<h2>{html.escape(name.replace('_', ' '))}{link}</h2><img src='data:image/png;base64,{b64}'>")
+    cols = [c for c in _COLUMNS if c in table.column_names]
+    rows = table.select(cols).to_pylist()
+    parts.append("<h2>Scores</h2><table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>")
+    parts.extend("<tr>" + "".join(f"<td>{_fmt(r[c])}</td>" for c in cols) + "</tr>" for r in rows)
+    parts.append("</table><h2>Configuration and versions</h2>")
+    parts.append(f"<pre>{html.escape(json.dumps(meta, indent=1)[:20000])}</pre></body></html>")
+    return write_bytes("\n".join(parts).encode(), Path(out_dir) / "report.html")

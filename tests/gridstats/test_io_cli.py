@@ -1,0 +1,150 @@
+import json
+
+import h5py
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+import gridstats as gs
+from gridstats.cli import app
+from gridstats.io import read_activations
+
+
+@pytest.fixture
+def arrays(synth, rng):
+    """Episodes (N, steps, U): 4 grid units and 2 noise units."""
+    pos, hd = synth.random_walk(40_000, rng)
+    grids = [np.maximum(synth.hex_grid(pos[:, 0], pos[:, 1], s, 10.0), 0) for s in (1.2, 1.6, 2.0, 2.4)]
+    act = np.stack(grids + [rng.uniform(0, 1, 40_000)] * 2, axis=1).astype(np.float32)
+    return {
+        "activations": act.reshape(20, 2000, 6),
+        "positions": pos.reshape(20, 2000, 2).astype(np.float32),
+        "headings": hd.reshape(20, 2000).astype(np.float32),
+        "extent": np.array([[-3.2, 3.2], [-3.2, 3.2]]),
+        "config": json.dumps({"seed": 7}),
+    }
+
+
+def write_h5(path, a):
+    with h5py.File(path, "w") as f:
+        for k in ("activations", "positions", "headings", "extent"):
+            f[k] = a[k]
+        f["config"] = a["config"]  # a string dataset, as the slgcm exporter writes it
+
+
+def write_parquet_nested(path, a):
+    # One row per trajectory, (steps, k) arrays as nested fixed-size lists, constants in the metadata.
+    cols = {}
+    for k in ("activations", "positions", "headings"):
+        arr = a[k]
+        col = pa.array(arr.reshape(-1))
+        for d in reversed(arr.shape[1:]):
+            col = pa.FixedSizeListArray.from_arrays(col, d)
+        cols[k] = col
+    meta = {"extent": json.dumps(a["extent"].tolist()), "config": a["config"]}
+    pq.write_table(pa.table(cols).replace_schema_metadata(meta), path)
+
+
+def write_parquet_flat(path, a):
+    act = a["activations"].reshape(-1, 6)
+    pos = a["positions"].reshape(-1, 2)
+    t = pa.table({"activations": pa.FixedSizeListArray.from_arrays(pa.array(act.ravel()), 6),
+                  "x": pos[:, 0], "y": pos[:, 1], "headings": a["headings"].ravel()})  # fmt: skip
+    pq.write_table(t, path)
+
+
+@pytest.mark.parametrize("fmt", ["npz", "h5", "parquet", "parquet-flat", "npy"])
+def test_every_format_reads_the_same_samples(tmp_path, arrays, fmt):
+    if fmt == "npz":
+        path = tmp_path / "a.npz"
+        np.savez(path, **arrays)
+    elif fmt == "h5":
+        path = tmp_path / "a.h5"
+        write_h5(path, arrays)
+    elif fmt == "parquet":
+        path = tmp_path / "a.parquet"
+        write_parquet_nested(path, arrays)
+    elif fmt == "parquet-flat":
+        path = tmp_path / "a.parquet"
+        write_parquet_flat(path, arrays)
+    else:
+        path = tmp_path / "a.npy"
+        np.save(path, arrays["activations"])
+        np.save(tmp_path / "a.positions.npy", arrays["positions"])
+    d = read_activations(path)
+    np.testing.assert_array_equal(d["activations"], arrays["activations"].reshape(-1, 6))
+    np.testing.assert_array_equal(d["positions"], arrays["positions"].reshape(-1, 2))
+    if fmt != "npy":
+        np.testing.assert_array_equal(d["headings"], arrays["headings"].ravel())
+    if fmt in ("npz", "h5", "parquet"):
+        assert d["extent"] == ((-3.2, 3.2), (-3.2, 3.2)) and d["config"] == {"seed": 7}
+
+
+def test_missing_key_and_shape_mismatch_are_named(tmp_path, arrays):
+    np.savez(tmp_path / "a.npz", activations=arrays["activations"])
+    with pytest.raises(gs.GridstatsInputError, match="expected key 'positions'"):
+        read_activations(tmp_path / "a.npz")
+    np.savez(tmp_path / "b.npz", activations=arrays["activations"], positions=arrays["positions"][:, :10])
+    with pytest.raises(gs.GridstatsInputError, match=r"'positions' of shape \(20, 2000, 2\)"):
+        read_activations(tmp_path / "b.npz")
+    np.savez(tmp_path / "c.npz", activations=arrays["activations"], positions=arrays["positions"],
+             headings=arrays["headings"][:, :5])  # fmt: skip
+    with pytest.raises(gs.GridstatsInputError, match="'headings' of shape"):
+        read_activations(tmp_path / "c.npz")
+
+
+def test_cli_score_writes_parquet_and_csv(tmp_path, arrays):
+    np.savez(tmp_path / "a.npz", **arrays)
+    r = CliRunner().invoke(app, ["score", str(tmp_path / "a.npz"), "--out", str(tmp_path / "s.parquet")])
+    assert r.exit_code == 0, r.output
+    t = pq.read_table(tmp_path / "s.parquet")
+    assert t["class"].to_pylist() == ["grid"] * 4 + ["none"] * 2
+    assert json.loads(t.schema.metadata[b"gridstats"])["source"]["config"] == {"seed": 7}
+    r = CliRunner().invoke(app, ["score", str(tmp_path / "a.npz"), "--out", str(tmp_path / "s.csv"),
+                                 "--extent", "-3.2,3.2,-3.2,3.2", "--bins", "24"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "s.csv").read_text().startswith('"unit","score_60"')
+    assert not list(tmp_path.glob(".*tmp*"))  # the temporary names were renamed away
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["score", "{d}/missing.npz", "--out", "{d}/s.parquet"], "no file at"),
+        (["score", "{d}/a.npz", "--out", "{d}/s.txt"], "expected --out ending in .parquet or .csv"),
+        (["score", "{d}/a.npz", "--out", "{d}/s.parquet", "--extent", "1,2,3"], "XMIN,XMAX,YMIN,YMAX"),
+        (["score", "{d}/bad.npz", "--out", "{d}/s.parquet"], "expected key 'positions'"),
+        (["score", "{d}/a.npz", "--out", "{d}/nodir/s.parquet"], "existing directory"),
+    ],
+)
+def test_cli_bad_input_gives_one_line_and_nonzero_exit(tmp_path, arrays, args, message):
+    np.savez(tmp_path / "a.npz", **arrays)
+    np.savez(tmp_path / "bad.npz", activations=arrays["activations"])
+    r = CliRunner().invoke(app, [a.format(d=tmp_path) for a in args])
+    assert r.exit_code == 2
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("gridstats: error:") and message in lines[0]
+    assert "Traceback" not in r.output
+
+
+def test_cli_plot_and_report_write_figures(tmp_path, arrays):
+    np.savez(tmp_path / "a.npz", **arrays)
+    r = CliRunner().invoke(app, ["report", str(tmp_path / "a.npz"), "--out", str(tmp_path / "rep"), "--top", "4"])
+    assert r.exit_code == 0, r.output
+    rep = tmp_path / "rep"
+    for name in ("grid_ratemaps", "grid_sacs", "border_ratemaps", "hd_polar"):
+        assert (rep / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+        assert (rep / f"{name}.pdf").read_bytes()[:4] == b"%PDF"
+    page = (rep / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 4 and "grid: 4" in page
+    r = CliRunner().invoke(app, ["plot", str(tmp_path / "a.npz"), "--out", str(tmp_path / "figs"), "--top", "2"])
+    assert r.exit_code == 0 and (tmp_path / "figs" / "grid_sacs.pdf").exists()
+
+
+def test_help_explains_commands():
+    r = CliRunner().invoke(app, ["--help"])
+    assert r.exit_code == 0 and all(c in r.output for c in ("score", "plot", "report"))
+    r = CliRunner().invoke(app, ["score", "--help"])
+    assert "--null" in r.output and "--extent" in r.output
