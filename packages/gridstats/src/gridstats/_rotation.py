@@ -9,35 +9,20 @@ then applied to all units in one product. Only the output bins that a caller nee
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from scipy import ndimage, sparse, special
 
 __all__ = ["prefilter", "rotation_operator", "rotate90_source"]
 
 
-@functools.lru_cache(maxsize=8)
-def _filter_matrix(M):
-    # The 1-D prefilter is linear: its matrix is the filter applied to the identity's columns.
-    F = ndimage.spline_filter1d(np.eye(M), 3, axis=0, mode="constant", output=np.float64)
-    F.setflags(write=False)
-    return F
-
-
 def prefilter(x):
     """B-spline coefficients of each (..., M, M) array, as ``ndimage.rotate`` computes them.
 
-    The separable filter is applied as two small dense matrix products (BLAS), which is several times
-    faster on batches than ``spline_filter1d``'s per-line loop and equal to it to rounding.
+    The filter is separable; filtering the last two axes of the whole batch (and not the batch axis)
+    gives exactly ``ndimage.spline_filter`` of each array.
     """
-    M = x.shape[-1]
-    assert x.shape[-2] == M
-    F = _filter_matrix(M)
-    # Two single large GEMMs (rows, then columns) rather than a stack of small ones.
-    y = (x.reshape(-1, M) @ F.T).reshape(x.shape)
-    z = np.swapaxes(y, -1, -2).reshape(-1, M) @ F.T
-    return np.swapaxes(z.reshape(x.shape), -1, -2)
+    c = ndimage.spline_filter1d(x, 3, axis=-1, mode="constant", output=np.float64)
+    return ndimage.spline_filter1d(c, 3, axis=-2, mode="constant", output=np.float64)
 
 
 def _source_coordinates(M, angle, out_flat):

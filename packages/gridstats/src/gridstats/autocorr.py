@@ -74,13 +74,23 @@ def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
     s1 = _xcorr(f1, fv, (ny, nx), P, workers)  # sum f(x) v(x+s)
     s11 = _xcorr(f2, fv, (ny, nx), P, workers)
     s12 = _xcorr(f1, f1, (ny, nx), P, workers)
-    s2, s22 = _flip(s1), _flip(s11)  # sum v(x) f(x+s) = (sum f(y) v(y-s))
+    s2 = _flip(s1)  # sum v(x) f(x+s) = sum f(y) v(y-s); n is symmetric, so vb below is flip(va)
+    # In-place arithmetic: these arrays are the batch's largest temporaries.
+    va = np.multiply(n, s11, out=s11)
+    va -= s1 * s1
+    vb = _flip(va)
+    s12 *= n
+    s12 -= s1 * s2
+    den = va * vb
+    tol2 = n * n
+    tol2 *= _VAR_TOL
+    bad = (va <= tol2) | (vb <= tol2)
+    if min_overlap > 1:
+        bad |= n < min_overlap
+    bad |= ~(sd > 0)[:, None, None]
     with np.errstate(invalid="ignore", divide="ignore"):
-        va = n * s11 - s1 * s1
-        vb = n * s22 - s2 * s2
-        r = (n * s12 - s1 * s2) / np.sqrt(va * vb)
-    tol = _VAR_TOL * n * n
-    bad = (n < min_overlap) | (va <= tol) | (vb <= tol) | ~(sd > 0)[:, None, None]
+        np.sqrt(den, out=den)
+        r = np.divide(s12, den, out=s12)
     r[bad] = np.nan
     # Rounding can push |r| a hair past 1 on perfectly correlated overlaps.
     r = np.clip(r, -1.0, 1.0)

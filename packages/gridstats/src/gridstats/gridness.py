@@ -15,7 +15,7 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import sparse
 
 from . import _rotation
 from ._validation import GridstatsInputError, check_extent, check_maps, warn
@@ -165,6 +165,14 @@ def _bin_size(extent, n_bins):
     return (x1 - x0) / nx, (y1 - y0) / ny
 
 
+def _is_local_max(x):
+    """x >= each of its 8 neighbours (edges compare with -inf), for a (B, M, M) batch."""
+    p = np.pad(x, ((0, 0), (1, 1), (1, 1)), constant_values=-np.inf)
+    rows = np.maximum(np.maximum(p[:, :-2], p[:, 1:-1]), p[:, 2:])  # max over the 3 rows
+    mx = np.maximum(np.maximum(rows[:, :, :-2], rows[:, :, 1:-1]), rows[:, :, 2:])
+    return x >= mx
+
+
 def _refine(filled, u, w, M):
     """Sub-bin peak position (shift from the SAC centre, bins) from a parabola through each axis' 3 values."""
     r, c = np.divmod(w, M)
@@ -185,14 +193,13 @@ def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
     B, M, _ = sac.shape
     n = (M + 1) // 2
     filled = np.where(np.isnan(sac), -np.inf, sac)
-    mx = ndimage.maximum_filter(filled, size=(1, 3, 3), mode="constant", cval=-np.inf)
     off = np.arange(M) - (n - 1)
     dy, dx = np.meshgrid(off, off, indexing="ij")
     d_bins = np.hypot(dy, dx).ravel()
     d_m = np.hypot(dy * bh, dx * bw).ravel()
     # Rank by metric distance when the bin size is known (bins may not be square), by bins otherwise.
     rank = d_bins if np.isnan(bw) else d_m
-    peak = ((filled == mx) & (filled > threshold)).reshape(B, -1) & (d_bins >= min_distance)
+    peak = (_is_local_max(filled) & (filled > threshold)).reshape(B, -1) & (d_bins >= min_distance)
     # A map has a few dozen peaks at most: sort just those, by (map, distance), and keep six per map.
     unit, where = np.nonzero(peak)
     order = np.lexsort((rank[where], unit))

@@ -1,0 +1,80 @@
+"""Gridness throughput: gridstats.grid_scores (batched) against a straightforward per-map implementation.
+
+Both compute the same definitions (NaN-aware SAC, 7 cubic-spline rotations with scipy.ndimage.rotate, 10
+annuli, DeepMind ring correlation, best annulus), checked to agree before timing. The ratio is measured in
+one process, so it holds on a noisy shared machine; absolute maps/s are only indicative.
+
+Run: .venv/bin/python bench/gridstats_gridness.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+from scipy import ndimage
+
+import gridstats as gs
+from gridstats.gridness import ANGLES
+
+
+def per_map_scores(m):
+    """One map at a time, written directly from the definitions (no batching, no precomputed operators)."""
+    n = m.shape[0]
+    sac = np.nan_to_num(gs.autocorrelograms(m))
+    M = 2 * n - 1
+    off = np.arange(M) - (n - 1)
+    d = np.hypot(*np.meshgrid(off, off, indexing="ij"))
+    rots = [ndimage.rotate(sac, a, reshape=False) for a in ANGLES]
+    best60 = best90 = -np.inf
+    for outer in np.linspace(0.4, 1.0, 10):
+        mask = (d <= outer * n) & ~(d <= 0.2 * n)
+        s = sac[mask]
+        mean = s.mean()
+        var = ((s - mean) ** 2).mean() + 1e-5
+        c = {a: ((s - mean) * (r[mask] - mean)).mean() / var for a, r in zip(ANGLES, rots, strict=True)}
+        best60 = max(best60, (c[60] + c[120]) / 2 - (c[30] + c[90] + c[150]) / 3)
+        best90 = max(best90, c[90] - (c[45] + c[135]) / 2)
+    return best60, best90
+
+
+def maps_for(n, count, rng):
+    m = ndimage.gaussian_filter(rng.standard_normal((count, n, n)), (0, 1.5, 1.5))
+    m[:, :2, :3] = np.nan  # a few unvisited bins, as in real maps
+    return m
+
+
+def rate(fn, count, repeats):
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return count / best
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="fewer maps (for a smoke run)")
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    print(f"cores: {os.cpu_count()}")
+    for n, count, base_count in ((32, 10_000, 200), (64, 2_000, 40)):
+        if args.quick:
+            count, base_count = count // 10, base_count // 4
+        maps = maps_for(n, count, rng)
+        ref = np.array([per_map_scores(m) for m in maps[:5]])
+        got = gs.grid_scores(maps[:5])
+        assert np.allclose(ref[:, 0], got["score_60"], atol=1e-9) and np.allclose(ref[:, 1], got["score_90"], atol=1e-9)
+        gs.grid_scores(maps[:64])  # build the cached operators outside the timing
+        fast = rate(lambda m=maps: gs.grid_scores(m), count, 3)
+        fast1 = rate(lambda m=maps: gs.grid_scores(m, workers=1), count, 3)
+        base = rate(lambda m=maps[:base_count]: [per_map_scores(x) for x in m], base_count, 2)
+        print(f"{n}x{n}: grid_scores {fast:,.0f} maps/s ({fast1:,.0f} on 1 thread); "
+              f"per-map baseline {base:,.0f} maps/s; ratio {fast / base:.0f}x")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
