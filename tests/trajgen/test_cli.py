@@ -46,6 +46,13 @@ def test_generate_info_validate_card(dataset):
         (["--shard-range", "5:2"], "--shard-range: expected 0 <= A < B <= 100"),
         (["--workers", "0"], "--workers: expected a positive integer, got 0"),
         (["--shards", "x"], "Invalid value for '--shards'"),
+        (["--set", "n_shards=2.5"], "n_shards: expected an integer, got 2.5"),
+        (["--set", "per_shard=1e3"], "per_shard: expected an integer, got 1000.0"),
+        (["--set", "env.dt_s=abc"], "dt_s: expected a number, got 'abc'"),
+        (["--set", "env.arena={}"], "arena: expected a section"),
+        (["--dt", "inf"], "dt_s: expected a finite number, got inf"),
+        (["--speed", "nan"], "forward_speed_mps: expected a finite number, got nan"),
+        (["--set", "seed=true"], "seed: expected an integer, got True"),
     ],
 )
 def test_bad_input_is_one_line_and_nonzero(tmp_path, args, message):
@@ -54,6 +61,31 @@ def test_bad_input_is_one_line_and_nonzero(tmp_path, args, message):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("trajgen: error:") and message in lines[0], p.stderr
     assert "Traceback" not in p.stderr
+    assert not (tmp_path / "new").exists()  # nothing was written
+
+
+def test_an_existing_file_as_out_is_one_line(tmp_path):
+    target = tmp_path / "file.txt"
+    target.write_text("keep me")
+    p = run("generate", "--out", target, "--backend", "kinematic")
+    assert p.returncode == 1 and p.stderr.strip() == f"trajgen: error: --out {target} is a file; expected a folder for the dataset"
+    assert target.read_text() == "keep me"
+
+
+def test_corrupted_saved_config_and_manifest_are_one_line(tmp_path, dataset):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(dataset, copy)
+    (copy / "_shards" / "config.json").write_text("{oops")
+    p = run("manifest", copy)
+    assert p.returncode == 1 and len(p.stderr.strip().splitlines()) == 1 and "is corrupted" in p.stderr
+    m = json.loads((copy / "manifest.json").read_text())
+    del m["coverage"]
+    (copy / "manifest.json").write_text(json.dumps(m))
+    for cmd in ("info", "validate", "card"):
+        p = run(cmd, copy)
+        assert p.returncode == 1 and "lacks the key(s) coverage" in p.stderr and "Traceback" not in p.stderr
 
 
 def test_existing_dataset_is_not_damaged_by_a_conflicting_run(dataset):

@@ -53,3 +53,35 @@ def test_substeps_follow_dt_and_physics_timestep():
 def test_start_square_must_fit_in_the_arena():
     with pytest.raises(ConfigError, match="start_half_width_m"):
         EnvConfig(start_half_width_m=3.0)
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"n_shards": 2.5}, "n_shards: expected an integer, got 2.5"),
+        ({"per_shard": 1e3}, "per_shard: expected an integer, got 1000.0"),
+        ({"seed": True}, "seed: expected an integer, got True"),
+        ({"env": 5}, "config section env: expected a mapping, got 5"),
+        ({"env": {"dt_s": "abc"}}, "dt_s: expected a number, got 'abc'"),
+        ({"env": {"dt_s": float("inf")}}, "dt_s: expected a finite number, got inf"),
+        ({"env": {"robot": {"forward_speed_mps": float("nan")}}}, "forward_speed_mps: expected a finite number"),
+        ({"env": {"noise": {"enabled": "yes"}}}, "enabled: expected true or false, got 'yes'"),
+    ],
+)
+def test_wrong_types_and_non_finite_values_are_config_errors(data, message):
+    with pytest.raises(ConfigError, match=message):
+        from_dict(GenerationConfig, data)
+
+
+def test_physics_dt_must_be_a_whole_number_of_physics_steps():
+    with pytest.raises(ConfigError, match=r"whole multiple of physics.timestep_s.*ratio 7.5"):
+        EnvConfig(dt_s=0.25)
+    assert EnvConfig(dt_s=0.4).substeps == 12
+    assert EnvConfig(backend="kinematic", dt_s=0.25).dt_s == 0.25  # the kinematic backend has no physics step
+
+
+def test_splits_round_half_up_and_never_come_out_empty():
+    assert GenerationConfig(n_shards=5, train_fraction=0.5).n_train_shards == 3
+    with pytest.raises(ConfigError, match="leaves the train split empty"):
+        GenerationConfig(n_shards=10, train_fraction=0.04)
+    assert GenerationConfig(n_shards=3, train_fraction=1.0).n_train_shards == 3

@@ -1,4 +1,5 @@
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 import yaml
 
 from trajgen.config import EnvConfig, replace_path
-from trajgen.dataset import finalize, generate, load_manifest, plan_shards, read_shard, validate
+from trajgen.dataset import finalize, generate, load_manifest, plan_shards, read_shard, validate, write_shard
 from trajgen.dataset.generate import make_shard_arrays
 from trajgen.dataset.shards import sha256_of
 from trajgen.errors import DatasetError
@@ -141,6 +142,70 @@ def test_a_folder_with_another_dataset_is_refused_and_untouched(tmp_path, small_
         generate(small_gen(), tmp_path / "other")
 
 
+def test_leftovers_of_another_shard_layout_or_seed_are_refused(tmp_path, small_gen):
+    out = tmp_path / "ds"
+    generate(small_gen(n_shards=4), out, shard_range="0:2")
+    with pytest.raises(DatasetError, match="already holds another dataset"):
+        generate(small_gen(n_shards=6), out)  # other shard names: the old files would be mixed in
+    out2 = tmp_path / "ds2"
+    generate(small_gen(seed=1), out2, shard_range="0:2")
+    before = sorted(p.name for p in out2.rglob("*"))
+    with pytest.raises(DatasetError, match="already holds another dataset"):
+        generate(small_gen(seed=2), out2, shard_range="2:4")
+    assert sorted(p.name for p in out2.rglob("*")) == before  # refused before writing anything
+    assert generate(small_gen(seed=1), out2)["made"] == 3  # the original dataset still completes
+
+
+def test_a_crash_before_the_manifest_resumes(tmp_path, small_gen):
+    out = tmp_path / "ds"
+    cfg = small_gen()
+    generate(cfg, out)
+    (out / "manifest.json").unlink()  # died after the card, before the manifest
+    (out / ".manifest.json.tmp-123").write_text("{")
+    r = generate(cfg, out)
+    assert r["made"] == 0 and r["kept"] == 5 and (out / "manifest.json").exists()
+
+
+def test_a_killed_generation_resumes_to_the_same_bytes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = ["--backend", "kinematic", "--shards", "4", "--per-shard", "10000", "--steps", "50", "-q"]
+    out = tmp_path / "ds"
+    proc = subprocess.Popen([sys.executable, "-m", "trajgen", "generate", "--out", str(out), *args])
+    deadline = time.time() + 120
+    while not list((out / "_shards").glob("*.parquet.json")) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (out / "manifest.json").exists()
+    subprocess.run([sys.executable, "-m", "trajgen", "generate", "--out", str(out), *args], check=True)
+    subprocess.run([sys.executable, "-m", "trajgen", "generate", "--out", str(tmp_path / "fresh"), *args], check=True)
+    a, b = load_manifest(out), load_manifest(tmp_path / "fresh")
+    assert [s["sha256"] for s in a["shards"]] == [s["sha256"] for s in b["shards"]]
+    assert validate(out) == [] and not list(out.rglob(".*tmp*"))
+
+
+def test_validate_reports_unlisted_and_non_finite_shards(tmp_path, small_gen):
+    out = tmp_path / "ds"
+    generate(small_gen(), out)
+    shutil.copy(out / "train" / "train-00000-of-00004.parquet", out / "train" / "train-00009-of-00010.parquet")
+    # a shard whose checksum matches but which holds a NaN (say, written by a buggy external tool)
+    m = json.loads((out / "manifest.json").read_text())
+    entry = m["shards"][1]
+    arrays = read_shard(out / entry["path"])
+    arrays["target_pos"] = arrays["target_pos"].copy()  # zero-copy reads are read-only
+    arrays["target_pos"][0, 0, 0] = np.nan
+    entry["sha256"], entry["bytes"] = write_shard(out / entry["path"], arrays, "parquet", {})
+    (out / "manifest.json").write_text(json.dumps(m))
+    assert validate(out) == [
+        "train/train-00001-of-00004.parquet: non-finite values in target_pos",
+        "train/train-00009-of-00010.parquet: not listed in the manifest (a reader globbing the split would read it)",
+    ]
+
+
 def test_manifest_needs_every_shard(tmp_path, small_gen):
     cfg = small_gen()
     generate(cfg, tmp_path / "ds", shard_range="0:2")
@@ -163,9 +228,20 @@ def test_noise_fields_are_written_and_declared(tmp_path, small_gen):
     cfg = replace_path(small_gen(env=env), "env.noise.enabled", True)
     m = generate(cfg, tmp_path / "ds")["manifest"]
     f = _all(tmp_path / "ds", "train")
-    for name in ("odom_pos", "odom_hd", "odom_lin_vel", "odom_ang_vel", "odom_ego_vel", "applied_cmd_ang"):
+    for name in ("odom_pos", "odom_hd", "odom_lin_vel", "odom_ang_vel", "odom_ego_vel"):
         assert name in m["fields"] and name in f
+    assert "applied_cmd_ang" not in m["fields"] and "applied_cmd_ang" not in f
     assert not np.array_equal(f["odom_lin_vel"], f["lin_vel"])
+
+
+def test_latency_alone_records_the_applied_commands(tmp_path, small_gen):
+    cfg = replace_path(small_gen(), "env.noise.latency_steps", 2)
+    m = generate(cfg, tmp_path / "ds")["manifest"]
+    f = _all(tmp_path / "ds", "train")
+    assert "applied_cmd_ang" in m["fields"] and not any(k.startswith("odom_") for k in m["fields"])
+    np.testing.assert_array_equal(f["applied_cmd_ang"][:, 2:], f["cmd_ang"][:, :-2])
+    np.testing.assert_allclose(f["ang_vel"], f["applied_cmd_ang"], atol=1e-4)
+    assert "Actuation latency: 2 control period(s)" in (tmp_path / "ds" / "README.md").read_text()
 
 
 def test_card_declares_both_splits_for_hugging_face(tmp_path, small_gen):

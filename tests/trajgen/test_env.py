@@ -102,3 +102,18 @@ def test_invalid_action_is_a_clear_error():
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"action: expected an integer in \[0, 6\], got 7"):
         env.step(7)
+
+
+def test_episode_length_follows_the_config():
+    env = gym.make(trajgen.ENV_ID, backend="kinematic", n_steps=7)
+    env.reset(seed=0)
+    flags = [env.step(3)[3] for _ in range(7)]
+    assert flags == [False] * 6 + [True]
+
+
+def test_bad_options_and_overrides_are_clear_errors():
+    env = HuskySquareEnv(backend="kinematic")
+    with pytest.raises(ValueError, match=r"options\['position'\]: expected \|x\|, \|y\| < 2.696 m"):
+        env.reset(options={"position": [5.0, 0.0]})
+    with pytest.raises(trajgen.ConfigError, match="unknown config key 'foo'"):
+        HuskySquareEnv(foo=1)

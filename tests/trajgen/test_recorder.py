@@ -56,7 +56,8 @@ def test_field_identities_hold(backend):
     np.testing.assert_allclose(f["ego_vel"][..., 1], np.sin(f["ang_vel"] * dt), atol=1e-6)
     np.testing.assert_allclose(f["ego_vel"][..., 2], np.cos(f["ang_vel"] * dt), atol=1e-6)
     np.testing.assert_array_equal(f["cmd_ang"], -2.25 + 0.75 * f["action"])
-    assert f["target_hd"].min() >= -np.pi and f["target_hd"].max() < np.float32(np.pi)
+    for k in ("init_hd", "target_hd"):
+        assert f[k].min() >= -np.float32(np.pi) and f[k].max() < np.float32(np.pi)
     assert {k: v.dtype.name for k, v in f.items()} == {
         "init_pos": "float32", "init_hd": "float32", "target_pos": "float32", "target_hd": "float32",
         "lin_vel": "float32", "ang_vel": "float32", "ego_vel": "float32", "action": "int8", "cmd_ang": "float32",
@@ -75,7 +76,7 @@ def test_noise_free_odometry_reproduces_the_ground_truth():
     np.testing.assert_allclose(f["odom_pos"], f["target_pos"], atol=1e-5)
     np.testing.assert_allclose(f["odom_hd"], f["target_hd"], atol=1e-5)
     np.testing.assert_array_equal(f["odom_ego_vel"], f["ego_vel"])
-    np.testing.assert_array_equal(f["applied_cmd_ang"], f["cmd_ang"])
+    assert "applied_cmd_ang" not in f  # no latency, nothing delayed
 
 
 def test_noise_has_the_configured_spread_and_latency_delays_commands():
@@ -102,3 +103,12 @@ def test_fused_kinematic_path_agrees_with_the_stepwise_loop(latency):
     assert (fused["action"] != draws.proposals).any()
     for k in fused:
         np.testing.assert_allclose(fused[k], stepwise[k], atol=1e-5, err_msg=k)  # float32 rounding of ~1e-9 m
+
+
+@pytest.mark.parametrize("latency", [1, 3])
+def test_override_accounts_for_latency(latency):
+    cfg = EnvConfig(backend="kinematic", noise=NoiseConfig(latency_steps=latency))
+    f = record(KinematicHusky(cfg, 4000), draw_episodes(np.random.default_rng(7), 4000, cfg), cfg)
+    at_wall = np.abs(f["target_pos"]).max(axis=-1) >= cfg.arena.half_m - cfg.robot.half_width_m - 1e-6
+    # deciding from the current pose instead of the pose after the queued commands pinned 6-11 % of steps
+    assert at_wall.mean() < 0.01

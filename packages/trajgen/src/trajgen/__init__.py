@@ -30,7 +30,8 @@ if ENV_ID not in gymnasium.registry:
     gymnasium.register(
         id=ENV_ID,
         entry_point="trajgen.env:HuskySquareEnv",
-        max_episode_steps=EnvConfig().n_steps,
+        # the env truncates itself after config.n_steps, so a TimeLimit here could only disagree with it
+        max_episode_steps=None,
         nondeterministic=False,
     )
 

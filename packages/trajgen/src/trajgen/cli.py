@@ -13,7 +13,7 @@ import typer
 from typer.exceptions import TyperException
 
 from trajgen.config import GenerationConfig, from_dict, replace_path
-from trajgen.errors import ConfigError, DatasetError, TrajgenError
+from trajgen.errors import ConfigError, TrajgenError
 
 app = typer.Typer(
     name="trajgen",
@@ -26,8 +26,6 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
-
-CONFIG_FILE = "_shards/config.json"  # the generation config, saved before any shard so a manifest can be made later
 
 
 def _parse_value(text: str):
@@ -140,7 +138,7 @@ def generate(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Generate a dataset (or resume one: finished shards whose checksums verify are kept)."""
-    from trajgen.dataset.generate import _write_json_atomic, check_folder, parse_shard_range
+    from trajgen.dataset.generate import check_folder, parse_shard_range
     from trajgen.dataset.generate import generate as run
 
     cfg = build_config(
@@ -164,9 +162,6 @@ def generate(
         raise ConfigError(f"--workers: expected a positive integer, got {workers}")
     parse_shard_range(shard_range, cfg.n_shards)  # fail before any output on a bad range
     check_folder(cfg, out)
-    saved = out / CONFIG_FILE
-    if not saved.exists():
-        _write_json_atomic(saved, cfg.to_dict())
     t0 = time.perf_counter()
     if quiet:
         result = run(cfg, out, workers=workers, shard_range=shard_range, name=name)
@@ -196,13 +191,10 @@ def generate(
 @app.command()
 def manifest(dataset: Annotated[Path, typer.Argument(help="Dataset folder whose shards are finished.")]) -> None:
     """Write manifest.json and the card from finished shards (after `generate --shard-range` jobs)."""
+    from trajgen.dataset.generate import load_config
     from trajgen.dataset.manifest import finalize
 
-    path = dataset / CONFIG_FILE
-    if not path.exists():
-        raise DatasetError(f"{dataset} has no {CONFIG_FILE}: run `trajgen generate --out {dataset}` first")
-    cfg = from_dict(GenerationConfig, json.loads(path.read_text()))
-    finalize(dataset, cfg)
+    finalize(dataset, load_config(dataset))
     print(dataset / "manifest.json")
 
 
@@ -246,7 +238,8 @@ def info(dataset: Annotated[Path, typer.Argument(help="Dataset folder.")]) -> No
         f"min/mean {cov['min_over_mean']:.2f}, max/mean {cov['max_over_mean']:.2f}; "
         f"{100 * cov['fraction_near_wall']:.1f}% within {cov['near_wall_m']} m of a wall",
         f"fields       {', '.join(m['fields'])}",
-        f"noise        {'on' if env['noise']['enabled'] else 'off'}",
+        f"noise        odometry noise {'on' if env['noise']['enabled'] else 'off'}, "
+        f"latency {env['noise']['latency_steps']} step(s)",
         "versions     " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()),
     ]
     print("\n".join(lines))
@@ -282,6 +275,9 @@ def main() -> None:
         sys.exit(130)
     except TrajgenError as exc:
         print(f"trajgen: error: {exc}", file=sys.stderr)
+        sys.exit(1)
+    except OSError as exc:  # unwritable folder, full disk, a file where a folder should be
+        print(f"trajgen: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
         sys.exit(1)
     except KeyboardInterrupt:
         print("trajgen: interrupted; rerun the same command to resume", file=sys.stderr)

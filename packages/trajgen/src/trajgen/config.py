@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, Literal
 
@@ -35,6 +37,7 @@ class ArenaConfig:
     wall_height_m: float = 0.5
 
     def __post_init__(self):
+        _check_types(self)
         _positive(self, "side_m", "wall_thickness_m", "wall_height_m")
 
     @property
@@ -66,6 +69,7 @@ class RobotConfig:
     half_width_m: float = 0.2855  # half of the chassis collision box width
 
     def __post_init__(self):
+        _check_types(self)
         _positive(self, "wheel_radius_m", "track_m", "wheel_separation_multiplier", "max_wheel_torque_nm")
         if self.forward_speed_mps < 0:
             raise ConfigError(f"robot.forward_speed_mps: expected >= 0 m/s, got {self.forward_speed_mps}")
@@ -76,11 +80,12 @@ class PhysicsConfig:
     """pybullet engine settings. Defaults are chosen for speed and validated against a 1/240 s reference."""
 
     timestep_s: float = 1 / 30  # physics step (s); pybullet's own default is 1/240
-    solver_iterations: int = 10  # pybullet's default is 50
+    solver_iterations: int = 5  # constraint-solver iterations per step; pybullet's default is 50
     merge_fixed_links: bool = True  # URDF_MERGE_FIXED_LINKS: fewer bodies, same collision shapes
     gravity_mps2: float = 9.81
 
     def __post_init__(self):
+        _check_types(self)
         _positive(self, "timestep_s", "solver_iterations", "gravity_mps2")
 
 
@@ -100,6 +105,7 @@ class PolicyConfig:
     yaw_gain: float = 1.0  # achieved / commanded yaw rate assumed by the prediction
 
     def __post_init__(self):
+        _check_types(self)
         _positive(self, "lookahead_steps", "yaw_gain")
         if self.margin_m < 0:
             raise ConfigError(f"policy.margin_m: expected >= 0 m, got {self.margin_m}")
@@ -107,7 +113,7 @@ class PolicyConfig:
 
 @dataclass(frozen=True)
 class NoiseConfig:
-    """Odometry noise and actuation latency (off by default).
+    """Odometry noise (``enabled``) and actuation latency (``latency_steps`` > 0), both off by default.
 
     Odometry noise follows the velocity motion model: the reported forward speed and yaw rate get zero-mean
     Gaussian noise whose standard deviation grows with the true speed and yaw rate, plus a constant floor.
@@ -123,6 +129,7 @@ class NoiseConfig:
     latency_steps: int = 0  # control periods between a command and its effect
 
     def __post_init__(self):
+        _check_types(self)
         for name in ("lin_vel_rel_std", "lin_vel_std_mps", "ang_vel_rel_std", "ang_vel_std_radps", "latency_steps"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"noise.{name}: expected >= 0, got {getattr(self, name)}")
@@ -147,9 +154,17 @@ class EnvConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
 
     def __post_init__(self):
+        _check_types(self)
         if self.backend not in ("physics", "kinematic"):
             raise ConfigError(f"backend: expected 'physics' or 'kinematic', got {self.backend!r}")
         _positive(self, "dt_s", "n_steps", "start_half_width_m")
+        ratio = self.dt_s / self.physics.timestep_s
+        if self.backend == "physics" and (round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6 * ratio):
+            # otherwise the simulated period would differ from the dt written to the dataset
+            raise ConfigError(
+                f"dt_s: expected a whole multiple of physics.timestep_s, got dt_s={self.dt_s} and "
+                f"timestep_s={self.physics.timestep_s} (ratio {ratio:.4g}); pick a timestep dt_s/k for a whole k"
+            )
         if self.start_half_width_m >= self.arena.half_m - self.robot.half_length_m:
             raise ConfigError(
                 f"start_half_width_m: expected < {self.arena.half_m - self.robot.half_length_m:.3f} m so the robot "
@@ -176,17 +191,26 @@ class GenerationConfig:
     coverage_bins: int = 16
 
     def __post_init__(self):
+        _check_types(self)
         _positive(self, "n_shards", "per_shard", "coverage_bins")
         if not 0.0 <= self.train_fraction <= 1.0:
             raise ConfigError(f"train_fraction: expected a value in [0, 1], got {self.train_fraction}")
         if self.format not in ("parquet", "hdf5"):
             raise ConfigError(f"format: expected 'parquet' or 'hdf5', got {self.format!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
+        if self.seed < 0:
             raise ConfigError(f"seed: expected a non-negative integer, got {self.seed!r}")
+        n_train = self.n_train_shards
+        if 0 < self.train_fraction < 1 and n_train in (0, self.n_shards):
+            empty = "eval" if n_train else "train"
+            raise ConfigError(
+                f"train_fraction: {self.train_fraction} of {self.n_shards} shards leaves the {empty} split empty; "
+                "use more shards or a fraction of 0 or 1 for a single split"
+            )
 
     @property
     def n_train_shards(self) -> int:
-        return round(self.n_shards * self.train_fraction)
+        """Shards in the train split: n_shards · train_fraction rounded half up (70 of 100 by default)."""
+        return int(self.n_shards * self.train_fraction + 0.5)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -201,7 +225,11 @@ class GenerationConfig:
 
 def from_dict(cls, data: dict[str, Any] | None, *, path: str = ""):
     """Build the dataclass ``cls`` from a (nested) mapping; unknown keys raise :class:`ConfigError`."""
-    data = dict(data or {})
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"config section {path.rstrip('.') or cls.__name__}: expected a mapping, got {data!r}")
+    data = dict(data)
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(data) - set(known))
     if unknown:
@@ -236,6 +264,28 @@ def replace_path(cfg, dotted: str, value, *, _prefix: str = ""):
             raise ConfigError(f"config key {_prefix + head!r} is a value, not a section")
         return dataclasses.replace(cfg, **{head: replace_path(sub, rest, value, _prefix=f"{_prefix}{head}.")})
     return dataclasses.replace(cfg, **{head: value})
+
+
+_SCALARS = {"float": (int, float), "int": (int,), "bool": (bool,), "str": (str,), "Backend": (str,), "Format": (str,)}
+
+
+def _check_types(obj) -> None:
+    """Raise ConfigError unless every field has its annotated type (floats finite; ints and floats not bools)."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        where = f"{type(obj).__name__}.{f.name}"
+        kinds = _SCALARS.get(f.type)
+        if kinds is None:  # a nested section
+            if not dataclasses.is_dataclass(value) or type(value).__name__ != f.type:
+                raise ConfigError(f"{where}: expected a section (a mapping of its keys), got {value!r}")
+            continue
+        if not isinstance(value, kinds) or (f.type != "bool" and isinstance(value, bool)):
+            wanted = {"float": "a number", "int": "an integer", "bool": "true or false"}.get(f.type, "a string")
+            raise ConfigError(f"{where}: expected {wanted}, got {value!r}")
+        if f.type == "float":
+            if not math.isfinite(value):
+                raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+            object.__setattr__(obj, f.name, float(value))  # one type in the hash, whatever the input
 
 
 def _positive(obj, *names):

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from trajgen.config import N_ACTIONS, EnvConfig, action_to_cmd_ang, from_dict
+from trajgen.config import N_ACTIONS, EnvConfig, action_to_cmd_ang, from_dict, replace_path
 from trajgen.recorder import draw_start, heading32, make_backend, step_velocities
 
 
@@ -41,7 +41,7 @@ class HuskySquareEnv(gym.Env):
 
     ## Rewards and episode end
     The reward is always 0 (this environment generates data; it is not a task). Episodes never terminate;
-    the registered id truncates them after ``n_steps`` (100) steps.
+    they are truncated after ``n_steps`` steps (100 by default; ``gym.make(ID, n_steps=50)`` changes it).
 
     ## Starting state
     Uniform position in the central ``2·start_half_width_m`` square (2.1 × 2.1 m), uniform heading.
@@ -60,8 +60,9 @@ class HuskySquareEnv(gym.Env):
     def __init__(self, config: EnvConfig | dict | None = None, render_mode: str | None = None, **overrides: Any):
         if isinstance(config, dict) or config is None:
             config = from_dict(EnvConfig, config)
-        if overrides:
-            config = dataclasses.replace(config, **overrides)
+        for key, value in overrides.items():
+            config = replace_path(config, key, value)
+        config = from_dict(EnvConfig, dataclasses.asdict(config))  # re-validate the combination
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.config = config
@@ -93,6 +94,7 @@ class HuskySquareEnv(gym.Env):
         self._pos = np.zeros((2, 2))  # previous and current position
         self._hd = np.zeros(2)
         self._odom = None
+        self._t = 0
 
     def _ensure_backend(self):
         if self._backend is None:
@@ -111,6 +113,9 @@ class HuskySquareEnv(gym.Env):
         pos, hd = draw_start(self.np_random, 1, self.config)
         if "position" in options:
             pos = np.asarray(options["position"], dtype=np.float64).reshape(1, 2)
+            limit = self.config.arena.half_m - self.config.robot.half_length_m
+            if not np.all(np.abs(pos) < limit):
+                raise ValueError(f"options['position']: expected |x|, |y| < {limit:.3f} m (inside the arena), got {pos[0]}")
         if "heading" in options:
             hd = np.asarray(options["heading"], dtype=np.float64).reshape(1)
         backend = self._ensure_backend()
@@ -120,6 +125,7 @@ class HuskySquareEnv(gym.Env):
         self._hd = np.repeat(h, 2)
         self._odom = (p[0].copy(), float(h[0])) if self.config.noise.enabled else None
         self._latency = [3] * self.config.noise.latency_steps
+        self._t = 0
         return self._observation(0.0, 0.0, advance_odometry=False), {"cmd_ang": 0.0}
 
     def step(self, action):
@@ -138,7 +144,9 @@ class HuskySquareEnv(gym.Env):
             info["wall_contacts"] = backend.husky.wall_contacts()
         if self.render_mode == "human":
             self.render()
-        return self._observation(float(lin_vel[0]), float(ang_vel[0])), 0.0, False, False, info
+        self._t += 1
+        truncated = self._t >= self.config.n_steps
+        return self._observation(float(lin_vel[0]), float(ang_vel[0])), 0.0, False, truncated, info
 
     def _observation(self, lin_vel: float, yaw_rate: float, *, advance_odometry: bool = True) -> dict:
         obs = {

@@ -83,8 +83,18 @@ class WallAvoidingRandomPolicy:
         # action that ends farther out, which is what gets a robot out of a corner.
         return d.min(axis=-1) + 0.25 * d[..., -1]
 
-    def choose(self, z: np.ndarray, u: np.ndarray, proposal: np.ndarray) -> np.ndarray:
-        """Actions (n,) int8 for robots at z = x + iy (n,) complex, m, with unit headings u = e^{ih} (n,)."""
+    def choose(self, z: np.ndarray, u: np.ndarray, proposal: np.ndarray, queued=()) -> np.ndarray:
+        """Actions (n,) int8 for robots at z = x + iy (n,) complex, m, with unit headings u = e^{ih} (n,).
+
+        ``queued`` lists the (n,) actions that actuation latency will still apply before the one chosen now
+        takes effect; the override decides from the pose predicted after them, or it would act too late.
+        """
+        if len(queued):
+            step = self._offsets(1)[:, 0]
+            rotate = np.exp(1j * _CMDS * self.dt_s * self.config.yaw_gain)
+            for a in queued:
+                z = z + u * step[a]
+                u = u * rotate[a]
         nxt = z + u * self._offsets(1)[proposal, 0]
         danger = wall_distance(nxt.real, nxt.imag, self.arena.half_m) < self.config.margin_m
         if not danger.any():
@@ -96,7 +106,8 @@ class WallAvoidingRandomPolicy:
         out[idx] = np.argmax(score, axis=1).astype(np.int8)
         return out
 
-    def __call__(self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray) -> np.ndarray:
+    def __call__(self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray, queued=()) -> np.ndarray:
         """Actions (n,) int8 for robots at ``pos`` (n, 2) m with heading ``hd`` (n,) rad, given proposals (n,)."""
         pos = np.asarray(pos, dtype=np.float64)
-        return self.choose(pos[:, 0] + 1j * pos[:, 1], np.exp(1j * np.asarray(hd)), np.asarray(proposal, np.int8))
+        z, u = pos[:, 0] + 1j * pos[:, 1], np.exp(1j * np.asarray(hd))
+        return self.choose(z, u, np.asarray(proposal, np.int8), queued)

@@ -105,7 +105,7 @@ def record_kinematic(draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.nda
     queue = _latency_queue(n, config.noise.latency_steps)
     for t in range(T):
         zt = z[:, t]
-        a = policy.choose(zt, u, draws.proposals[:, t])
+        a = policy.choose(zt, u, draws.proposals[:, t], queue)
         actions[:, t] = a
         queue.append(a)
         b = applied[:, t] = queue.popleft()
@@ -131,7 +131,7 @@ def record_stepwise(backend, draws: EpisodeDraws, config: EnvConfig) -> dict[str
     pos[:, 0], hd[:, 0] = backend.poses()
     queue = _latency_queue(n, config.noise.latency_steps)
     for t in range(T):
-        a = policy(pos[:, t], hd[:, t], draws.proposals[:, t])
+        a = policy(pos[:, t], hd[:, t], draws.proposals[:, t], queue)
         actions[:, t] = a
         queue.append(a)
         applied[:, t] = queue.popleft()
@@ -195,6 +195,7 @@ def trajectory_fields(pos, hd, actions, config: EnvConfig, *, applied=None, nois
     }
     if config.noise.enabled:
         out.update(odometry(pos[:, 0], hd[:, 0], lin_vel, ang_vel, noise, config))
+    if config.noise.latency_steps:
         out["applied_cmd_ang"] = action_to_cmd_ang(applied).astype(np.float32)
     return out
 

@@ -66,7 +66,8 @@ SI units; world frame with the origin at the arena centre; headings counter-cloc
   would bring the robot centre within {env['policy']['margin_m']} m of a wall (then the action with the best
   {env['policy']['lookahead_steps']}-step clearance).
 - Start: uniform position in the central {2 * env['start_half_width_m']:.2f} m square, uniform heading.
-- Odometry noise: {"enabled (see `config.env.noise` in manifest.json)" if env['noise']['enabled'] else "disabled"}.
+- Odometry noise: {"enabled, recorded in the `odom_*` fields (parameters in `config.env.noise` of manifest.json)" if env['noise']['enabled'] else "disabled"}.
+- Actuation latency: {f"{env['noise']['latency_steps']} control period(s); the delayed commands are `applied_cmd_ang`" if env['noise']['latency_steps'] else "none"}.
 - Seed {m['seed']}; shard i uses `numpy.random.SeedSequence(entropy={m['seed']}, spawn_key=(i,))`.
 - Versions: {", ".join(f"{k} {v}" for k, v in m['versions'].items())}.
 

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from trajgen.config import GenerationConfig
+from trajgen.config import GenerationConfig, from_dict
 from trajgen.dataset.schema import SCHEMA_VERSION
 from trajgen.dataset.shards import sha256_of, shard_name, write_shard
-from trajgen.errors import DatasetError
+from trajgen.errors import ConfigError, DatasetError
 from trajgen.recorder import draw_episodes, make_backend, record
 
 RECEIPTS = "_shards"
@@ -150,21 +150,70 @@ def verified_receipt(cfg: GenerationConfig, spec: ShardSpec, out: Path, *, check
     return receipt
 
 
+CONFIG_FILE = f"{RECEIPTS}/config.json"  # the generation config, saved before the first shard
+_TOP_LEVEL = {"manifest.json", "README.md", RECEIPTS, "train", "eval"}
+
+
+def _read_json(path: Path, what: str):
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise DatasetError(f"{path} ({what}) is corrupted; delete the dataset folder and generate it again") from None
+
+
 def check_folder(cfg: GenerationConfig, out: Path) -> None:
-    """Refuse an output folder that holds a different dataset (any manifest or receipt with another config)."""
-    manifest = out / "manifest.json"
-    if manifest.exists():
+    """Refuse an output folder that holds anything but (part of) this very dataset.
+
+    Checked: the manifest's and the saved config's hashes, every shard receipt's hash, and that the split
+    folders hold only shard files this config plans (hidden temporary files of killed writers are ignored).
+    """
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"--out {out} is a file; expected a folder for the dataset")
+    if not out.exists():
+        return
+    want = cfg.content_hash()
+    other = f"{out} already holds another dataset"
+    fix = "choose another --out or delete that folder"
+    if (out / "manifest.json").exists():
+        old = _read_json(out / "manifest.json", "the manifest")
+        if old.get("config_hash") != want:
+            raise DatasetError(f"{other} ({old.get('name', '?')}, made with a different config); {fix}")
+    if (out / CONFIG_FILE).exists():
+        saved = _read_json(out / CONFIG_FILE, "the saved generation config")
         try:
-            old = json.loads(manifest.read_text())
-        except json.JSONDecodeError:
-            raise DatasetError(f"{manifest} is not valid JSON; delete the folder or choose another --out") from None
-        if old.get("config_hash") != cfg.content_hash():
-            raise DatasetError(
-                f"{out} already holds another dataset ({old.get('name', '?')}, made with a different config); "
-                "choose another --out or delete that folder"
-            )
-    elif out.exists() and any(p for p in out.iterdir() if p.name not in (RECEIPTS, "train", "eval")):
-        raise DatasetError(f"{out} is not empty and is not a trajgen dataset; choose another --out")
+            same = from_dict(GenerationConfig, saved).content_hash() == want
+        except ConfigError:
+            same = False
+        if not same:
+            raise DatasetError(f"{other} (its {CONFIG_FILE} differs from these options); {fix}")
+    strangers = sorted(p.name for p in out.iterdir() if p.name not in _TOP_LEVEL and not p.name.startswith("."))
+    if strangers:
+        raise DatasetError(f"{out} is not empty and is not a trajgen dataset (it holds {strangers[0]}); {fix}")
+    if (out / RECEIPTS).is_dir():
+        for receipt in sorted((out / RECEIPTS).glob("*.json")):
+            if receipt.name != "config.json" and _read_json(receipt, "a shard receipt").get("config_hash") != want:
+                raise DatasetError(f"{other} (shard receipt {receipt.name} has a different config); {fix}")
+    planned = {spec.path for spec in plan_shards(cfg)}
+    for split in ("train", "eval"):
+        if (out / split).is_dir():
+            for f in sorted((out / split).iterdir()):
+                if not f.name.startswith(".") and f"{split}/{f.name}" not in planned:
+                    raise DatasetError(f"{other} (shard {split}/{f.name} is not one this config makes); {fix}")
+
+
+def save_config(cfg: GenerationConfig, out: Path) -> None:
+    """Write ``_shards/config.json`` (what ``trajgen manifest`` reads after cluster jobs)."""
+    _write_json_atomic(out / CONFIG_FILE, cfg.to_dict())
+
+
+def load_config(out: Path) -> GenerationConfig:
+    path = Path(out) / CONFIG_FILE
+    if not path.exists():
+        raise DatasetError(f"{out} has no {CONFIG_FILE}: run `trajgen generate --out {out}` first")
+    try:
+        return from_dict(GenerationConfig, _read_json(path, "the saved generation config"))
+    except ConfigError as exc:
+        raise DatasetError(f"{path} is not a valid generation config ({exc})") from None
 
 
 def parse_shard_range(text: str | None, n_shards: int) -> range:
@@ -232,8 +281,8 @@ def generate(
     done = 0
     if on_progress:
         on_progress(0, total)
-    if todo:
-        out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out)
     if workers == 1 or len(todo) <= 1:
         for spec in todo:
 
@@ -252,7 +301,10 @@ def generate(
             while pending:
                 finished, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
                 for f in finished:
-                    f.result()  # re-raise a worker's error here
+                    if f.exception() is not None:  # stop the queued shards, then report this one's error
+                        for p in pending:
+                            p.cancel()
+                        raise f.exception()
                 done += _drain(q)  # manager-queue puts are synchronous, so a finished shard's ticks are all in
                 if on_progress:
                     on_progress(done, total)

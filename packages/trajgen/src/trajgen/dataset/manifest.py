@@ -16,6 +16,7 @@ from trajgen.dataset.schema import SCHEMA_VERSION, concrete_shape, field_specs
 from trajgen.dataset.shards import read_shard, sha256_of
 from trajgen.errors import ConfigError, DatasetError
 
+REQUIRED_KEYS = ("name", "config", "dt", "T", "format", "backend", "arena", "fields", "splits", "shards", "coverage")
 NEAR_WALL_M = 0.5  # the band along the walls whose share of samples the coverage reports (m)
 
 
@@ -111,7 +112,7 @@ def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None) -> di
         "format": cfg.format,
         "backend": cfg.env.backend,
         "arena": {"side_m": cfg.env.arena.side_m, "xmin": -half, "xmax": half, "ymin": -half, "ymax": half},
-        "fields": field_specs(noise=cfg.env.noise.enabled),
+        "fields": field_specs(noise=cfg.env.noise.enabled, latency=cfg.env.noise.latency_steps > 0),
         "splits": splits,
         "shards": [{k: v for k, v in r.items() if k != "config_hash"} for r in receipts],
         "coverage": dataset_coverage(out, cfg, receipts),
@@ -130,8 +131,12 @@ def load_manifest(out: Path) -> dict:
         m = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise DatasetError(f"{path} is not valid JSON ({exc})") from None
-    if m.get("schema_version") != SCHEMA_VERSION:
-        raise DatasetError(f"{path}: expected schema_version {SCHEMA_VERSION}, got {m.get('schema_version')!r}")
+    if not isinstance(m, dict) or m.get("schema_version") != SCHEMA_VERSION:
+        got = m.get("schema_version") if isinstance(m, dict) else m
+        raise DatasetError(f"{path}: expected schema_version {SCHEMA_VERSION}, got {got!r}")
+    missing = [k for k in REQUIRED_KEYS if k not in m]
+    if missing:
+        raise DatasetError(f"{path} lacks the key(s) {', '.join(missing)}; regenerate it with `trajgen manifest {out}`")
     return m
 
 
@@ -173,4 +178,12 @@ def validate(out: Path) -> list[str]:
         ids = arrays.get("traj_id")
         if ids is not None and (ids[0] != s["traj_id_first"] or ids[-1] != s["traj_id_last"]):
             problems.append(f"{s['path']}: traj_id range differs from the manifest")
+        bad = [k for k, a in arrays.items() if a.dtype.kind == "f" and not np.isfinite(a).all()]
+        if bad:
+            problems.append(f"{s['path']}: non-finite values in {', '.join(bad)}")
+    listed = {s["path"] for s in m["shards"]}
+    for split in m["splits"]:
+        for f in sorted((out / split).glob(f"{split}-*")):
+            if f"{split}/{f.name}" not in listed:
+                problems.append(f"{split}/{f.name}: not listed in the manifest (a reader globbing the split would read it)")
     return problems

@@ -24,13 +24,14 @@ NOISE_FIELDS: tuple[tuple[str, str, tuple], ...] = (
     ("odom_lin_vel", "float32", ("T",)),
     ("odom_ang_vel", "float32", ("T",)),
     ("odom_ego_vel", "float32", ("T", 3)),
-    ("applied_cmd_ang", "float32", ("T",)),
 )
 
+LATENCY_FIELDS: tuple[tuple[str, str, tuple], ...] = (("applied_cmd_ang", "float32", ("T",)),)
 
-def field_specs(*, noise: bool) -> dict[str, dict]:
+
+def field_specs(*, noise: bool, latency: bool) -> dict[str, dict]:
     """Field name → ``{"dtype": str, "shape": list}`` (``"T"`` stands for the number of steps)."""
-    fields = CORE_FIELDS + (NOISE_FIELDS if noise else ())
+    fields = CORE_FIELDS + (NOISE_FIELDS if noise else ()) + (LATENCY_FIELDS if latency else ())
     return {name: {"dtype": dtype, "shape": list(shape)} for name, dtype, shape in fields}
 
 
