@@ -20,5 +20,7 @@ gradient_clip_algorithm: value
 deterministic: false
 benchmark: false
 enable_progress_bar: true
+enable_model_summary: true
+enable_checkpointing: true
 # the data module splits the data between ranks itself
 use_distributed_sampler: false

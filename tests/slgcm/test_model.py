@@ -97,3 +97,25 @@ def test_bottleneck_bias_option_and_dropout_only_in_training():
 def test_bad_options(kwargs):
     with pytest.raises(ConfigError, match="expected"):
         GridCellNet(8, 3, **kwargs)
+
+
+def test_bit_dropout_is_bernoulli_half_scaled_and_seeded():
+    from slgcm.dropout import BitDropout
+
+    x = torch.ones(64, 100, 256, requires_grad=True)
+    d = BitDropout(0.5).train()
+    torch.manual_seed(3)
+    y = d(x)
+    kept = (y != 0).float()
+    assert set(torch.unique(y).tolist()) == {0.0, 2.0}
+    assert abs(kept.mean().item() - 0.5) < 0.005  # 1.6M draws: the std of the mean is 0.0004
+    # Neighbouring elements are independent (no bit pattern leaks through the unpacking).
+    k = kept.view(-1)
+    assert abs(torch.corrcoef(torch.stack([k[:-1], k[1:]]))[0, 1].item()) < 0.01
+    y.sum().backward()
+    assert torch.equal(x.grad, y.detach())  # the gradient uses the same mask and scale
+    torch.manual_seed(3)
+    assert torch.equal(BitDropout(0.5).train()(x), y)
+    assert torch.equal(d.eval()(x), x)
+    q = BitDropout(0.25).train()(torch.ones(100_000))
+    assert abs((q == 0).float().mean().item() - 0.25) < 0.01 and q.max().item() == pytest.approx(4 / 3)

@@ -74,9 +74,14 @@ class PlaceCells(nn.Module):
         self.register_buffer("extent", torch.as_tensor(extent, dtype=torch.float32))
 
     def sq_dist(self, pos: torch.Tensor) -> torch.Tensor:
-        """Squared distances (m²) of shape (..., N) from positions (..., 2) to every centre."""
-        d = pos.unsqueeze(-2) - self.centres
-        return (d * d).sum(-1)
+        """Squared distances (m²) of shape (..., N) from positions (..., 2) to every centre.
+
+        Expanded as |x|² − 2 x·c + |c|², one matrix product instead of an (..., N, 2) difference tensor; the
+        rounding error is about 1e-7 · (|x|² + |c|²) m², far below σ² for any width in use.
+        """
+        c = self.centres
+        d2 = torch.addmm((c * c).sum(-1), pos.reshape(-1, 2), c.T, alpha=-2.0).view(*pos.shape[:-1], -1)
+        return (d2 + (pos * pos).sum(-1, keepdim=True)).clamp_min_(0.0)
 
     @torch.no_grad()
     def code(self, pos: torch.Tensor) -> torch.Tensor:

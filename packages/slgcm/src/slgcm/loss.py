@@ -15,6 +15,26 @@ __all__ = ["soft_cross_entropy", "l2_penalty", "DEFAULT_DECAYED"]
 DEFAULT_DECAYED = ("bottleneck.weight", "pc_head.weight", "hd_head.weight")
 
 
+class _SoftCE(torch.autograd.Function):
+    """Forward and backward in one pass each: the gradient is (softmax(z)·Σt − t) / rows, no graph of small ops."""
+
+    @staticmethod
+    def forward(ctx, z, t):
+        rows = z.numel() // z.shape[-1]
+        lse = torch.logsumexp(z, dim=-1, keepdim=True)
+        tsum = t.sum(-1, keepdim=True)
+        loss = ((lse * tsum).sum() - (t * z).sum()) / rows
+        ctx.save_for_backward(z, lse, t, tsum)
+        ctx.rows = rows
+        return loss
+
+    @staticmethod
+    def backward(ctx, grad):
+        z, lse, t, tsum = ctx.saved_tensors
+        g = torch.sub(z, lse).exp_().mul_(tsum).sub_(t).mul_(grad / ctx.rows)
+        return g, None
+
+
 def soft_cross_entropy(logits: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
     """Cross-entropy ``−Σ_k t_k log softmax(z)_k`` of soft targets, averaged over every leading index.
 
@@ -29,10 +49,8 @@ def soft_cross_entropy(logits: torch.Tensor, targets: torch.Tensor) -> torch.Ten
     torch.Tensor
         Scalar, in nats.
     """
-    z = logits.float()
-    # Equal to -(t * log_softmax(z)).sum(-1) but never materialises log_softmax in the graph.
-    per_row = torch.logsumexp(z, dim=-1) * targets.sum(-1) - (targets * z).sum(-1)
-    return per_row.mean()
+    # Equal to -(t * log_softmax(z)).sum(-1).mean(), without log_softmax in the graph.
+    return _SoftCE.apply(logits.float(), targets.detach().to(torch.float32))
 
 
 def l2_penalty(net: nn.Module, weight_decay: float, names: Sequence[str] = DEFAULT_DECAYED) -> torch.Tensor:

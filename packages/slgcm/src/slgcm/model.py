@@ -13,6 +13,7 @@ from typing import NamedTuple
 import torch
 from torch import nn
 
+from slgcm.dropout import BitDropout
 from slgcm.errors import ConfigError
 
 __all__ = ["GridCellNet", "NetOutput", "INIT_SCHEMES"]
@@ -76,7 +77,7 @@ class GridCellNet(nn.Module):
         self.init_h_hd = nn.Linear(n_hd, hidden_size, bias=False)
         self.lstm = nn.LSTM(input_size, hidden_size, batch_first=True)
         self.bottleneck = nn.Linear(hidden_size, bottleneck_size, bias=bottleneck_bias)
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = BitDropout(dropout)
         self.pc_head = nn.Linear(bottleneck_size, n_place)
         self.hd_head = nn.Linear(bottleneck_size, n_hd)
         self.reset_parameters(init)

@@ -80,8 +80,12 @@ class GridCellModule(L.LightningModule):
 
     def training_step(self, batch, batch_idx):
         terms = self.losses(batch, self(batch))
-        self.log_dict({f"train/{k}": v for k, v in terms.items()}, on_step=True, on_epoch=False,
-                      prog_bar=False, batch_size=batch["ego_vel"].shape[0])
+        trainer = self._trainer
+        # Lightning's log_dict costs ~1 ms per call on a CPU, and its loggers only write the steps where
+        # (step + 1) % log_every_n_steps == 0, so the other steps need not log at all.
+        if trainer is None or (trainer.global_step + 1) % max(1, trainer.log_every_n_steps) == 0:
+            self.log_dict({f"train/{k}": v.detach() for k, v in terms.items()}, on_step=True, on_epoch=False,
+                          prog_bar=False, batch_size=batch["ego_vel"].shape[0])
         return terms["loss"]
 
     def validation_step(self, batch, batch_idx):

@@ -59,16 +59,23 @@ class TFRMSProp(Optimizer):
                 loss = closure()
         for group in self.param_groups:
             lr, rho, mu, eps = group["lr"], group["decay"], group["momentum"], group["eps"]
+            params, grads, mss, moms = [], [], [], []
             for p in group["params"]:
                 if p.grad is None:
                     continue
-                g = p.grad
                 state = self.state[p]
                 if not state:
                     state["ms"] = torch.full_like(p, group["initial_ms"], memory_format=torch.preserve_format)
                     state["mom"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-                ms, mom = state["ms"], state["mom"]
-                ms.mul_(rho).addcmul_(g, g, value=1 - rho)
-                mom.mul_(mu).addcdiv_(g, (ms + eps).sqrt_(), value=lr)
-                p.sub_(mom)
+                params.append(p), grads.append(p.grad), mss.append(state["ms"]), moms.append(state["mom"])
+            if not params:
+                continue
+            # One multi-tensor kernel per operation instead of a Python loop over parameters.
+            torch._foreach_mul_(mss, rho)
+            torch._foreach_addcmul_(mss, grads, grads, value=1 - rho)
+            denom = torch._foreach_add(mss, eps)
+            torch._foreach_sqrt_(denom)
+            torch._foreach_mul_(moms, mu)
+            torch._foreach_addcdiv_(moms, grads, denom, value=lr)
+            torch._foreach_sub_(params, moms)
         return loss

@@ -67,6 +67,9 @@ def train(cfg: DictConfig) -> float | None:
     module = build_module(cfg, datamodule.extent, run_config=run_config)
     callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
+    if not loggers:
+        # Lightning refuses a learning-rate monitor without a logger; logger=none must still train.
+        callbacks = [c for c in callbacks if not isinstance(c, L.pytorch.callbacks.LearningRateMonitor)]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
     for lg in loggers:
         lg.log_hyperparams(run_config)

@@ -1,0 +1,64 @@
+"""Dropout whose Bernoulli mask comes from random *bits* rather than one random float per element.
+
+On a CPU, ``torch.nn.functional.dropout`` spends most of its time in the Bernoulli sampler (about 12 % of a
+training step of this network, bench/slgcm_train_speed.py). For p = 0.5 each random bit is one mask element,
+so a mask costs n/8 random bytes (NumPy's PCG64) and one unpack. Other p whose keep probability is a multiple of
+1/256 compare one random byte per element; any other p, and every non-CPU device, uses the stock dropout.
+
+The generator is seeded from torch's global RNG at first use (and the DDP rank), so ``seed_everything`` makes the
+masks reproducible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+__all__ = ["BitDropout"]
+
+
+class _MaskMul(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x, mask, scale):
+        # One conversion of the boolean mask to the scaled multiplier, shared by forward and backward.
+        m = mask.to(x.dtype).mul_(scale)
+        ctx.save_for_backward(m)
+        return x * m
+
+    @staticmethod
+    def backward(ctx, grad):
+        (m,) = ctx.saved_tensors
+        return grad * m, None, None
+
+
+class BitDropout(nn.Dropout):
+    """Drop-in ``nn.Dropout`` (same ``p``, same expectation 1/(1 − p) scaling) with a faster CPU mask."""
+
+    def __init__(self, p: float = 0.5):
+        super().__init__(p)
+        self._rng: np.random.Generator | None = None
+        keep = 256 * (1 - p)
+        self._threshold = int(round(keep)) if abs(keep - round(keep)) < 1e-9 else None
+
+    def _generator(self) -> np.random.Generator:
+        if self._rng is None:
+            rank = torch.distributed.get_rank() if torch.distributed.is_initialized() else 0
+            self._rng = np.random.default_rng([int(torch.randint(0, 2**62, (1,)).item()), rank])
+        return self._rng
+
+    def _mask(self, shape: torch.Size) -> torch.Tensor:
+        n = int(np.prod(shape))
+        rng = self._generator()
+        if self.p == 0.5 and n % 8 == 0:
+            bits = np.unpackbits(np.frombuffer(rng.bytes(n // 8), dtype=np.uint8))
+            return torch.from_numpy(bits).view(torch.bool).view(shape)
+        raw = torch.from_numpy(np.frombuffer(rng.bytes(n), dtype=np.uint8).copy())
+        return (raw < self._threshold).view(shape)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or self.p == 0:
+            return x
+        if x.device.type != "cpu" or self._threshold is None or x.dtype not in (torch.float32, torch.bfloat16):
+            return nn.functional.dropout(x, self.p, True)
+        return _MaskMul.apply(x, self._mask(x.shape), 1.0 / (1.0 - self.p))
