@@ -147,3 +147,8 @@ def test_config_file_and_set_overrides(tmp_path):
     bad.write_text("{not json")
     p = run("generate", "--out", tmp_path / "x", "--config", bad)
     assert p.returncode == 1 and "is not valid JSON" in p.stderr
+
+
+def test_info_prints_the_full_config(dataset):
+    cfg = json.loads(run("info", dataset, "--config", check_rc=0).stdout)
+    assert cfg == load_manifest(dataset)["config"]

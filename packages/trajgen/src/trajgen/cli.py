@@ -214,11 +214,17 @@ def validate(dataset: Annotated[Path, typer.Argument(help="Dataset folder.")]) -
 
 
 @app.command()
-def info(dataset: Annotated[Path, typer.Argument(help="Dataset folder.")]) -> None:
-    """Summarise a dataset: splits, counts, config, coverage, size on disk."""
+def info(
+    dataset: Annotated[Path, typer.Argument(help="Dataset folder.")],
+    config: Annotated[bool, typer.Option("--config", help="Print the full generation config as JSON instead.")] = False,
+) -> None:
+    """Summarise a dataset: splits, counts, main settings, coverage, size on disk."""
     from trajgen.dataset.manifest import load_manifest
 
     m = load_manifest(dataset)
+    if config:
+        print(json.dumps(m["config"], indent=2))
+        return
     env = m["config"]["env"]
     cov = m["coverage"]
     size = sum(s["bytes"] for s in m["shards"])
@@ -229,6 +235,9 @@ def info(dataset: Annotated[Path, typer.Argument(help="Dataset folder.")]) -> No
         f"trajectories T = {m['T']} steps of dt = {m['dt']} s at {env['robot']['forward_speed_mps']} m/s "
         f"(path ≈ {m['T'] * m['dt'] * env['robot']['forward_speed_mps']:.1f} m)",
         f"arena        {m['arena']['side_m']} m square, x and y in [{m['arena']['xmin']}, {m['arena']['xmax']}] m",
+        f"physics      step {env['physics']['timestep_s']:.4g} s, {env['physics']['solver_iterations']} solver iterations; "
+        f"policy margin {env['policy']['margin_m']} m, look-ahead {env['policy']['lookahead_steps']} steps "
+        "(all settings: trajgen info DIR --config)",
     ]
     for split, s in m["splits"].items():
         lines.append(f"split        {split:<5} {s['n_shards']:>4} shards {s['n_trajectories']:>9} trajectories")
