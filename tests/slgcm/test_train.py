@@ -141,3 +141,15 @@ def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
     kl1 = float(rows[299]["train/loss_pc"]) - h_pc + float(rows[299]["train/loss_hd"]) - h_hd
     assert kl0 > 0 and kl1 > -1e-4
     assert kl1 < kl0 / 4, (kl0, kl1)
+
+
+@pytest.mark.slow
+def test_ddp_on_two_cpu_processes(dataset_parquet, tmp_path):
+    """The DDP strategy from the Trainer config: two gloo ranks, each on its own part of the data."""
+    run = tmp_path / "ddp"
+    p = _run(["experiment=smoke", f"data.root={dataset_parquet}", f"hydra.run.dir={run}", "trainer.strategy=ddp",
+              "trainer.devices=2", "trainer.accelerator=cpu", "trainer.max_steps=4", "trainer.limit_val_batches=0",
+              "validate_after_fit=false", *FAST], cwd=tmp_path)
+    assert p.returncode == 0, p.stderr[-2000:]
+    ckpt = torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)
+    assert ckpt["global_step"] == 4
