@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -119,6 +120,11 @@ def _guard(fn):
         except MemoryError:
             _say("error: out of memory; score fewer units at a time or use float32 activations")
             raise typer.Exit(2) from None
+        except Exception as exc:  # a bug, not bad input: still one line, with a way to get the traceback
+            if os.environ.get("GRIDSTATS_DEBUG"):
+                raise
+            _say(f"error: internal {type(exc).__name__}: {exc} (rerun with GRIDSTATS_DEBUG=1 for the traceback)")
+            raise typer.Exit(3) from None
 
 
 @app.command("score")

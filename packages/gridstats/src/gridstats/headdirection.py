@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from ._validation import GridstatsInputError, as_float_array
-from .ratemaps import binned_sums
+from .ratemaps import accumulate
 
-__all__ = ["hd_scores"]
+__all__ = ["hd_scores", "hd_index", "hd_from_sums"]
 
 
 def hd_scores(headings, activations, *, bins: int = 36, correct_binning: bool = True, rayleigh: bool = True):
@@ -55,12 +55,26 @@ def hd_scores(headings, activations, *, bins: int = 36, correct_binning: bool = 
         raise GridstatsInputError(
             f"expected activations of shape {hd.shape} + (units,) to match headings {hd.shape}, got {act.shape}"
         )
-    hd = hd.reshape(-1)
+    idx = hd_index(hd.reshape(-1), bins)
+    [(sums, counts)], sumsq = accumulate(act, [(idx, bins)], sumsq_of=0 if rayleigh else None)
+    out = hd_from_sums(sums, counts, bins, correct_binning=correct_binning, sumsq=sumsq)
+    if single:
+        out = {k: (v if k == "bin_centres" else v[0]) for k, v in out.items()}
+    return out
+
+
+def hd_index(headings, bins):
+    """Direction bin of each heading (radians, any range), -1 where not finite."""
     width = 2 * np.pi / bins
     with np.errstate(invalid="ignore"):
-        idx = np.floor(np.mod(hd, 2 * np.pi) / width).astype(np.int64)
-    idx = np.where(np.isfinite(hd), np.minimum(idx, bins - 1), -1)
-    sums, counts = binned_sums(idx, act, bins)
+        idx = np.floor(np.mod(headings, 2 * np.pi) / width)
+    idx = np.where(np.isfinite(idx), np.minimum(idx, bins - 1), -1)
+    return idx.astype(np.int64)
+
+
+def hd_from_sums(sums, counts, bins, *, correct_binning=True, sumsq=None):
+    """HD scores from per-bin sums (see :func:`hd_scores`); ``sumsq`` (per-unit sum of squares) adds the p-value."""
+    width = 2 * np.pi / bins
     with np.errstate(invalid="ignore", divide="ignore"):
         tuning = sums / counts
     tuning[np.broadcast_to(counts == 0, tuning.shape)] = np.nan
@@ -76,20 +90,15 @@ def hd_scores(headings, activations, *, bins: int = 36, correct_binning: bool = 
     preferred = np.degrees(np.angle(z)) % 360.0
     preferred[~np.isfinite(mvl)] = np.nan
     out = {"tuning": tuning, "bin_centres": centres, "mvl": mvl, "preferred": preferred}
-    if rayleigh:
-        ok = idx >= 0
-        s1 = np.zeros(act.shape[1])
-        s2 = np.zeros(act.shape[1])
-        for start in range(0, act.shape[0], 65536):
-            w = act[start : start + 65536][ok[start : start + 65536]].astype(np.float64) - shift
-            w = np.where(np.isfinite(w), w, 0.0)
-            s1 += w.sum(axis=0)
-            s2 += (w * w).sum(axis=0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            n = s1 * s1 / s2
+    if sumsq is not None:
+        # Weights w = a - shift per sample: their sum and sum of squares follow from those of a.
+        N = np.broadcast_to(counts, sums.shape).sum(axis=1).astype(np.float64)
+        s1 = sums.sum(axis=1)
+        w1 = s1 - N * shift
+        w2 = sumsq - 2 * shift * s1 + N * shift**2
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            n = w1 * w1 / w2
             R = mvl * n
             p = np.exp(np.sqrt(1 + 4 * n + 4 * (n * n - R * R)) - (1 + 2 * n))
         out["rayleigh_p"] = np.clip(p, 0.0, 1.0)
-    if single:
-        out = {k: (v if k == "bin_centres" else v[0]) for k, v in out.items()}
     return out

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import GridstatsInputError, check_extent
+from ._validation import GridstatsInputError, check_extent, warn
 
 __all__ = ["read_activations", "write_table", "write_bytes", "KEYS"]
 
@@ -40,10 +40,52 @@ def _parse_config(v, path):
         raise GridstatsInputError(f"{path}: expected 'config' to be a JSON string, got {str(v)[:60]!r}") from None
 
 
+def _stored_member(path, info):
+    """Memory-map an uncompressed .npy member of a zip archive, or return None."""
+    import struct
+    import zipfile
+
+    if info.compress_type != zipfile.ZIP_STORED:
+        return None
+    with open(path, "rb") as f:
+        f.seek(info.header_offset)
+        head = f.read(30)
+        if head[:4] != b"PK\x03\x04":
+            return None
+        name_len, extra_len = struct.unpack("<HH", head[26:30])
+        start = info.header_offset + 30 + name_len + extra_len
+        f.seek(start)
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            return None
+        if dtype.hasobject:
+            return None
+        offset = f.tell()
+    return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order="F" if fortran else "C")
+
+
 def _read_npz(path):
+    import zipfile
+
+    keys = ("activations", "positions", "headings", "extent", "config")
+    out = {}
+    # The activations are the bulk of the file: map them (and any other uncompressed array) straight from
+    # disk instead of copying them through zipfile.
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            key = info.filename[:-4] if info.filename.endswith(".npy") else None
+            if key in keys and key != "config":
+                arr = _stored_member(path, info)
+                if arr is not None:
+                    out[key] = arr
     with np.load(path, allow_pickle=False) as z:
-        names = set(z.files)
-        out = {k: z[k] for k in ("activations", "positions", "headings", "extent", "config") if k in names}
+        for k in keys:
+            if k in z.files and k not in out:
+                out[k] = z[k]
     return out
 
 
@@ -169,11 +211,10 @@ def read_activations(path, *, extent=None):
                 f"{path}: expected 'headings' of shape {lead} to match 'activations' {act.shape}, got {hd.shape}"
             )
         hd = hd.reshape(-1)
-    for key, arr in (("activations", act), ("positions", pos), ("headings", hd)):
+    # Reported here by name; the scorer then drops those samples. (Non-finite activations are counted by
+    # the binning pass itself, which saves a scan of the largest array.)
+    for key, arr in (("positions", pos), ("headings", hd)):
         if arr is not None and arr.dtype.kind == "f" and arr.size and not np.isfinite(arr).all():
-            # Reported here by name; the scorer drops the samples (ratemaps) or entries (means).
-            from ._validation import warn
-
             warn(f"{path}: '{key}' holds {int((~np.isfinite(arr)).sum())} non-finite values")
     ext = extent
     if ext is None and raw.get("extent") is not None:

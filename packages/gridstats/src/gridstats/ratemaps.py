@@ -12,7 +12,7 @@ from scipy import ndimage, sparse
 
 from ._validation import GridstatsInputError, as_float_array, check_bins, check_extent, check_positive, warn
 
-__all__ = ["ratemaps", "default_extent", "smooth_maps"]
+__all__ = ["ratemaps", "default_extent", "smooth_maps", "binned_sums", "accumulate"]
 
 # Samples per chunk in the binning pass: bounds the temporaries to a few MB per unit axis and keeps the
 # float32 partial sums short (about 16 samples per bin at 32 x 32 bins).
@@ -91,40 +91,71 @@ def binned_sums(index, values, n_bins):
     sums : (U, n_bins) float64 array
     counts : (U, n_bins) or (n_bins,) int array
         Samples per bin; per unit only when ``values`` holds non-finite entries (those are skipped).
+    """
+    [(sums, counts)], _ = accumulate(values, [(index, n_bins)])
+    return sums, counts
+
+
+def accumulate(values, binnings, *, sumsq_of=None):
+    """Bin every unit under several binnings in one pass over ``values``.
+
+    Parameters
+    ----------
+    values : (T, U) float array
+    binnings : list of ((T,) int array, int)
+        (bin index of each sample, number of bins); negative indices are skipped.
+    sumsq_of : int, optional
+        Also return, per unit, the sum of squared values over the samples kept by ``binnings[sumsq_of]``.
+
+    Returns
+    -------
+    results : list of (sums (U, n_bins) float64, counts (n_bins,) or (U, n_bins) int)
+    sumsq : (U,) float64 array or None
 
     Notes
     -----
-    The sums are one sparse one-hot (bins x samples) product per chunk of samples: every unit is
-    binned in the same pass over memory. float32 input is summed in float32 within a chunk
-    (at most ``_CHUNK_SAMPLES`` samples) and in float64 across chunks, which avoids a float64 copy of
-    the whole array.
+    Each chunk of samples is one sparse one-hot (bins x samples) product, with one row block per
+    binning, so a (T, U) array is read once whatever the number of binnings. float32 input is summed in
+    float32 within a chunk (at most ``_CHUNK_SAMPLES`` samples) and in float64 across chunks, which avoids
+    a float64 copy of the whole array.
     """
     T, U = values.shape
-    keep = index >= 0
-    if not keep.all():
-        index = index[keep]
-        values = values[keep]
-    counts = np.bincount(index, minlength=n_bins)
+    offsets = np.cumsum([0] + [nb for _, nb in binnings])
+    total = int(offsets[-1])
     dtype = np.float32 if values.dtype == np.float32 else np.float64
-    sums = np.zeros((n_bins, U))
-    bad_counts = None
-    for start in range(0, index.size, _CHUNK_SAMPLES):
-        idx = index[start : start + _CHUNK_SAMPLES]
+    sums = np.zeros((total, U))
+    bad_sums = None
+    sumsq = None if sumsq_of is None else np.zeros(U)
+    counts = [np.bincount(idx[idx >= 0], minlength=nb) for idx, nb in binnings]
+    for start in range(0, T, _CHUNK_SAMPLES):
         val = values[start : start + _CHUNK_SAMPLES]
         if val.dtype != dtype:
             val = val.astype(dtype)
-        onehot = sparse.csr_matrix(
-            (np.ones(idx.size, dtype), (idx, np.arange(idx.size))), shape=(n_bins, idx.size)
-        )
+        rows, cols = [], []
+        for (idx, _), off in zip(binnings, offsets[:-1], strict=True):
+            i = idx[start : start + _CHUNK_SAMPLES]
+            keep = np.flatnonzero(i >= 0)
+            rows.append(i[keep] + off)
+            cols.append(keep)
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        onehot = sparse.csr_matrix((np.ones(rows.size, dtype), (rows, cols)), shape=(total, val.shape[0]))
         bad = ~np.isfinite(val)
         if bad.any():
             val = np.where(bad, 0, val)
             b = onehot @ bad.astype(dtype)
-            bad_counts = b if bad_counts is None else bad_counts + b
+            bad_sums = b if bad_sums is None else bad_sums + b
         sums += onehot @ val
-    if bad_counts is not None:
-        counts = counts[None, :] - np.rint(bad_counts.T).astype(np.int64)
-    return sums.T, counts
+        if sumsq is not None:
+            i = binnings[sumsq_of][0][start : start + _CHUNK_SAMPLES]
+            v = val if (i >= 0).all() else val[i >= 0]
+            sumsq += np.einsum("tu,tu->u", v, v, dtype=np.float64)
+    out = []
+    for k, off in enumerate(offsets[:-1]):
+        c = counts[k]
+        if bad_sums is not None:
+            c = c[None, :] - np.rint(bad_sums[off : offsets[k + 1]].T).astype(np.int64)
+        out.append((sums[off : offsets[k + 1]].T, c))
+    return out, sumsq
 
 
 def smooth_maps(maps, *, sigma):
@@ -223,8 +254,20 @@ def ratemaps(
     if outside:
         warn(f"positions: {outside} samples outside the extent {ext} were dropped")
     sums, counts = binned_sums(index, act, ny * nx)
+    maps, occupancy = maps_from_sums(sums, counts, (ny, nx), min_occupancy=min_occupancy, sigma=sigma, act=act)
+    if single:
+        maps = maps[0]
+        if occupancy.ndim == 3:
+            occupancy = occupancy[0]
+    return (maps, occupancy) if return_occupancy else maps
+
+
+def maps_from_sums(sums, counts, shape, *, min_occupancy=1, sigma=0.0, act=None):
+    """Rate maps (U, ny, nx) and occupancy from :func:`binned_sums` output (see :func:`ratemaps`)."""
+    ny, nx = shape
     if counts.ndim == 2:
-        warn(f"activations: {int((~np.isfinite(act)).sum())} non-finite values were left out of the means")
+        n_bad = "some" if act is None else int((~np.isfinite(act)).sum())
+        warn(f"activations: {n_bad} non-finite values were left out of the means")
     with np.errstate(invalid="ignore", divide="ignore"):
         maps = sums / counts
     maps[np.broadcast_to(counts < int(min_occupancy), maps.shape)] = np.nan
@@ -232,8 +275,4 @@ def ratemaps(
     if sigma:
         maps = smooth_maps(maps, sigma=sigma)
     occupancy = counts.reshape(ny, nx) if counts.ndim == 1 else counts.reshape(-1, ny, nx)
-    if single:
-        maps = maps[0]
-        if occupancy.ndim == 3:
-            occupancy = occupancy[0]
-    return (maps, occupancy) if return_occupancy else maps
+    return maps, occupancy

@@ -9,12 +9,12 @@ from importlib import metadata
 import numpy as np
 import pyarrow as pa
 
-from ._validation import GridstatsInputError, check_bins, check_extent
+from ._validation import GridstatsInputError, check_bins, check_extent, warn
 from .fields import border_scores, field_labels, spatial_coherence
 from .gridness import grid_scores
-from .headdirection import hd_scores
+from .headdirection import hd_from_sums, hd_index
 from .information import spatial_information
-from .ratemaps import _split_samples, default_extent, ratemaps
+from .ratemaps import _bin_index, _split_samples, accumulate, default_extent, maps_from_sums
 
 __all__ = ["Thresholds", "score", "classify", "METADATA_KEY"]
 
@@ -209,7 +209,20 @@ def score(
         act = act.reshape(-1, 1)
     ny, nx = check_bins(bins)
     ext = default_extent(pos) if extent is None else check_extent(extent)
-    maps, occupancy = ratemaps(pos, act, bins=(ny, nx), extent=ext, sigma=sigma, return_occupancy=True)
+    # One pass over the activations bins them by place and, with headings, by direction.
+    binnings = [(_bin_index(pos, ext, ny, nx), ny * nx)]
+    if headings is not None:
+        hd = np.asarray(headings)
+        if hd.shape != np.shape(positions)[:-1]:
+            raise GridstatsInputError(
+                f"expected headings of shape {np.shape(positions)[:-1]} to match positions, got {hd.shape}"
+            )
+        binnings.append((hd_index(hd.reshape(-1).astype(np.float64), hd_bins), hd_bins))
+    dropped = int((binnings[0][0] < 0).sum())
+    if dropped:
+        warn(f"positions: {dropped} samples outside the extent {ext} or non-finite were dropped")
+    results, sumsq = accumulate(act, binnings, sumsq_of=1 if headings is not None else None)
+    maps, occupancy = maps_from_sums(*results[0], (ny, nx), sigma=sigma, act=act)
     U = maps.shape[0]
     g = grid_scores(maps, extent=ext, nan_mode=nan_mode, min_max=min_max)
     cols = {"unit": np.arange(U, dtype=np.int64)}
@@ -223,12 +236,7 @@ def score(
         w = np.where(np.isfinite(maps), occ, 0)
         cols["mean_activation"] = np.nansum(maps * w, axis=(-2, -1)) / w.sum(axis=(-2, -1))
     if headings is not None:
-        hd = np.asarray(headings)
-        if hd.shape != np.shape(positions)[:-1]:
-            raise GridstatsInputError(
-                f"expected headings of shape {np.shape(positions)[:-1]} to match positions, got {hd.shape}"
-            )
-        h = hd_scores(hd.reshape(-1), act, bins=hd_bins)
+        h = hd_from_sums(*results[1], hd_bins, sumsq=sumsq)
         cols["mvl"], cols["preferred_direction"], cols["rayleigh_p"] = h["mvl"], h["preferred"], h["rayleigh_p"]
     else:
         cols["mvl"] = cols["preferred_direction"] = cols["rayleigh_p"] = np.full(U, np.nan)
