@@ -38,15 +38,17 @@ def physics_rate(cfg: EnvConfig, n: int) -> tuple[float, float]:
     return n / wall, n / cpu
 
 
-def kinematic_rate(n: int, repeats: int = 3) -> float:
+def kinematic_rate(n: int, repeats: int = 3) -> tuple[float, float]:
+    """Best of ``repeats``: trajectories per wall second and per CPU second."""
     cfg = EnvConfig(backend="kinematic")
     draws = draw_episodes(np.random.default_rng(0), n, cfg)
-    best = 0.0
+    wall = cpu = 0.0
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         record(make_backend(cfg, n), draws, cfg)
-        best = max(best, n / (time.perf_counter() - t))
-    return best
+        wall = max(wall, n / (time.perf_counter() - t))
+        cpu = max(cpu, n / (time.process_time() - c))
+    return wall, cpu
 
 
 def _cpu_seconds() -> float:
@@ -78,7 +80,7 @@ def main():
     (w_default, c_default), (w_naive, c_naive) = physics_rate(default, n), physics_rate(naive, max(4, n // 6))
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print("physics, 1 process, 100-step trajectories      per wall s   per CPU s")
-    print(f"  default (1/30 s, 10 iters, merged):         {w_default:9.1f}  {c_default:9.1f}")
+    print(f"  default (1/30 s, 5 iters, merged):          {w_default:9.1f}  {c_default:9.1f}")
     print(f"  naive (1/240 s, 50 iters, unmerged):        {w_naive:9.1f}  {c_naive:9.1f}"
           f"   ratio default/naive {c_default / c_naive:.1f}x (CPU)")
 
@@ -92,11 +94,11 @@ def main():
     print(f"peak RSS of a worker process: {kids:.0f} MB; of this process: "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
-    k = kinematic_rate(20_000)
+    k, kc = kinematic_rate(4096, repeats=7)
     kin = GenerationConfig(env=EnvConfig(backend="kinematic"), n_shards=4, per_shard=20_000)
     kw1, kc1, _ = dataset_rate(kin, 1)
     kw2, kc2, _ = dataset_rate(kin, 2)
-    print(f"kinematic, 1 process, stepping 20k at once: {k:9.0f} per wall s   ratio to physics {k / w_default:.0f}x")
+    print(f"kinematic, 1 process, stepping 4096 at once: {k:9.0f}  {kc:9.0f}   ratio to physics {kc / c_default:.0f}x (CPU)")
     print(f"kinematic dataset (4 shards x 20k, Parquet), 1 worker:  {kw1:9.0f}  {kc1:9.0f}")
     print(f"kinematic dataset (4 shards x 20k, Parquet), 2 workers: {kw2:9.0f}  {kc2:9.0f}")
 

@@ -20,7 +20,7 @@ from trajgen.errors import ConfigError, DatasetError
 from trajgen.recorder import draw_episodes, make_backend, record
 
 RECEIPTS = "_shards"
-KINEMATIC_BATCH = 20_000  # trajectories stepped together by the kinematic backend (bounds memory)
+KINEMATIC_BATCH = 4096  # trajectories stepped together by the kinematic backend: cache-sized, bounds memory
 
 
 @dataclass(frozen=True)
