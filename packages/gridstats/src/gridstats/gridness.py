@@ -116,6 +116,8 @@ def _ring_batch(b, geom, correlation):
     sT = bT[half]
     gT = bT[inv90]  # the SAC read through a quarter turn
     r30, r45, r60 = rot[:h], rot[h : 2 * h], rot[2 * h :]
+    # Fourteen small products rather than one large one: OpenBLAS runs these on one thread, and its
+    # threading overhead on a large, thin product cost 5x in CPU time on the 2-core reference machine.
     ss = K @ sT
     sss = K @ (sT * sT)
     cross = [K @ (sT * r30), K @ (sT * r45), K @ (sT * r60), K @ (sT * gT),
@@ -190,6 +192,12 @@ def _refine(filled, u, w, M):
 
 
 def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
+    B, M, _ = sac.shape
+    # Search the central part only (shifts up to 3/4 of the map side): farther peaks rest on overlaps too
+    # small to define a lattice, and the crop saves a third of the work.
+    c = (M - 1) // 2
+    half = min(c, int(np.ceil(0.75 * (c + 1))))
+    sac = sac[:, c - half : c + half + 1, c - half : c + half + 1]
     B, M, _ = sac.shape
     n = (M + 1) // 2
     filled = np.where(np.isnan(sac), -np.inf, sac)
