@@ -46,6 +46,21 @@ def _xcorr(fa, fb, shape, P, workers):
     return out
 
 
+def _box_sums(f, ny, nx):
+    """Pair counts and sums of f and f^2 over the overlap O(s) = {x : x and x + s inside} of every shift s."""
+    d_y = np.arange(-(ny - 1), ny)
+    d_x = np.arange(-(nx - 1), nx)
+    r0, r1 = np.maximum(0, -d_y)[:, None], (ny - np.maximum(0, d_y))[:, None]
+    c0, c1 = np.maximum(0, -d_x)[None, :], (nx - np.maximum(0, d_x))[None, :]
+    n = ((r1 - r0) * (c1 - c0)).astype(np.float64)[None]
+    out = []
+    for g in (f, f * f):
+        integral = np.zeros((g.shape[0], ny + 1, nx + 1))
+        np.cumsum(np.cumsum(g, axis=1), axis=2, out=integral[:, 1:, 1:])
+        out.append(integral[:, r1, c1] - integral[:, r0, c1] - integral[:, r1, c0] + integral[:, r0, c0])
+    return n, out[0], out[1]
+
+
 def _flip(x):
     """Value at shift -s for every shift s (the centred grid is symmetric about its middle)."""
     return x[..., ::-1, ::-1]
@@ -67,13 +82,18 @@ def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
         sd = np.sqrt((f * f).sum(axis=(-2, -1)) / nvalid)
         # Scale each map to unit variance so that one absolute tolerance fits every map.
         f = f / np.where(sd > 0, sd, 1.0)[:, None, None]
-    fv = _fft(v[:1] if shared_mask else v, P, workers)
     f1 = _fft(f, P, workers)
-    f2 = _fft(f * f, P, workers)
-    n = np.rint(_xcorr(fv, fv, (ny, nx), P, workers))
-    s1 = _xcorr(f1, fv, (ny, nx), P, workers)  # sum f(x) v(x+s)
-    s11 = _xcorr(f2, fv, (ny, nx), P, workers)
     s12 = _xcorr(f1, f1, (ny, nx), P, workers)
+    if shared_mask and valid[0].all():
+        # Fully visited maps: the overlaps are rectangles, so the sums of f and f^2 over them are box
+        # sums of integral images, and the pair counts are known (two FFTs saved per map).
+        n, s1, s11 = _box_sums(f, ny, nx)
+    else:
+        fv = _fft(v[:1] if shared_mask else v, P, workers)
+        f2 = _fft(f * f, P, workers)
+        n = np.rint(_xcorr(fv, fv, (ny, nx), P, workers))
+        s1 = _xcorr(f1, fv, (ny, nx), P, workers)  # sum f(x) v(x+s)
+        s11 = _xcorr(f2, fv, (ny, nx), P, workers)
     s2 = _flip(s1)  # sum v(x) f(x+s) = sum f(y) v(y-s); n is symmetric, so vb below is flip(va)
     # In-place arithmetic: these arrays are the batch's largest temporaries.
     va = np.multiply(n, s11, out=s11)
