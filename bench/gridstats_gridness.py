@@ -40,9 +40,10 @@ def per_map_scores(m):
     return best60, best90
 
 
-def maps_for(n, count, rng):
+def maps_for(n, count, rng, holes):
     m = ndimage.gaussian_filter(rng.standard_normal((count, n, n)), (0, 1.5, 1.5))
-    m[:, :2, :3] = np.nan  # a few unvisited bins, as in real maps
+    if holes:
+        m[:, :2, :3] = np.nan  # a few unvisited bins, shared by all units as in maps from one trajectory
     return m
 
 
@@ -60,11 +61,13 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer maps (for a smoke run)")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
-    print(f"cores: {os.cpu_count()}")
-    for n, count, base_count in ((32, 10_000, 200), (64, 2_000, 40)):
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"cores: {os.cpu_count()}, load average at start: {load:.1f}")
+    for n, count, base_count, holes in ((32, 10_000, 200, False), (32, 10_000, 200, True),
+                                        (64, 2_000, 40, False), (64, 2_000, 40, True)):  # fmt: skip
         if args.quick:
             count, base_count = count // 10, base_count // 4
-        maps = maps_for(n, count, rng)
+        maps = maps_for(n, count, rng, holes)
         ref = np.array([per_map_scores(m) for m in maps[:5]])
         got = gs.grid_scores(maps[:5])
         assert np.allclose(ref[:, 0], got["score_60"], atol=1e-9) and np.allclose(ref[:, 1], got["score_90"], atol=1e-9)
@@ -72,7 +75,7 @@ def main():
         fast = rate(lambda m=maps: gs.grid_scores(m), count, 3)
         fast1 = rate(lambda m=maps: gs.grid_scores(m, workers=1), count, 3)
         base = rate(lambda m=maps[:base_count]: [per_map_scores(x) for x in m], base_count, 2)
-        print(f"{n}x{n}: grid_scores {fast:,.0f} maps/s ({fast1:,.0f} on 1 thread); "
+        print(f"{n}x{n} {'with 6 unvisited bins' if holes else 'fully visited'}: grid_scores {fast:,.0f} maps/s ({fast1:,.0f} on 1 thread); "
               f"per-map baseline {base:,.0f} maps/s; ratio {fast / base:.0f}x")  # fmt: skip
 
 
