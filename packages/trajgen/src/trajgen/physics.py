@@ -13,9 +13,6 @@ import os
 import sys
 
 import numpy as np
-import pybullet
-import pybullet_data
-from pybullet_utils.bullet_client import BulletClient
 
 from trajgen.config import EnvConfig
 
@@ -43,6 +40,12 @@ def _quiet_stdout():
     finally:
         os.dup2(saved, fd)
         os.close(saved)
+
+
+with _quiet_stdout():  # pybullet prints its build time on import
+    import pybullet
+    import pybullet_data
+    from pybullet_utils.bullet_client import BulletClient
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
