@@ -196,11 +196,18 @@ def rate(fn, B: int, seconds: float) -> float:
     return n * B / (time.perf_counter() - t)
 
 
+def peak_rss_mb() -> float:
+    """This process's peak resident set (VmHWM). Unlike ru_maxrss it starts afresh at exec, not at the parent's peak."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def probe_memory(data: Path) -> None:
     """Run in a child process: peak RSS of training at batch 64, then of an export of the whole train split."""
     lightning_run(data, 64, 60)
-    train_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"train_b64_peak_rss_mb": train_mb}))
+    print(json.dumps({"train_b64_peak_rss_mb": round(peak_rss_mb())}))
 
 
 def probe_export(data: Path, ckpt: Path) -> None:
@@ -208,7 +215,7 @@ def probe_export(data: Path, ckpt: Path) -> None:
 
     with tempfile.TemporaryDirectory() as d:
         export_activations(ckpt, data, Path(d) / "acts.h5", split="train", batch_size=500)
-    print(json.dumps({"export_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+    print(json.dumps({"export_peak_rss_mb": round(peak_rss_mb())}))
 
 
 def main() -> None:

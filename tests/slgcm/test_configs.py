@@ -64,3 +64,22 @@ def test_seed_none_is_refused(compose_cfg, dataset_parquet):
     cfg = compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", "seed=null")
     with pytest.raises(ConfigError, match="seed"):
         train(cfg)
+
+
+def test_input_noise_only_in_training(compose_cfg, dataset_parquet):
+    import torch
+
+    cfg = compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", "model.input_noise_std=[0.1,0.0,0.0]",
+                      "model.net.dropout=0.0")
+    dm = instantiate(cfg.data)
+    module = build_module(cfg, dm.extent)
+    batch = next(iter(dm.train_dataloader()))
+    module.eval()
+    clean = module(batch).pc_logits
+    assert torch.equal(clean, module(batch).pc_logits)
+    module.train()
+    noisy = module(batch).pc_logits
+    assert not torch.allclose(noisy, clean)
+    # noise on the speed channel only: a zero-std module is exactly clean in training mode too
+    module.input_noise_std.zero_()
+    assert torch.equal(module(batch).pc_logits, clean)

@@ -34,9 +34,11 @@ def _run(args, cwd, **kw):
 
 def test_slgcm_train_smoke_console_script(dataset_parquet, tmp_path):
     run = tmp_path / "run"
-    p = _run(["experiment=smoke", f"data.root={dataset_parquet}", f"hydra.run.dir={run}"], cwd=tmp_path)
+    p = _run(["experiment=smoke", f"data.root={dataset_parquet}", f"hydra.run.dir={run}", "logger=default"],
+             cwd=tmp_path)
     assert p.returncode == 0, p.stderr[-2000:]
     assert (run / "checkpoints" / "last.ckpt").is_file()
+    assert list((run / "tensorboard").glob("events.out.tfevents.*"))
     assert (run / "checkpoints" / "step_00000020.ckpt").is_file()
     cfg = yaml.safe_load((run / ".hydra" / "config.yaml").read_text())
     assert cfg["seed"] == 0 and cfg["trainer"]["max_steps"] == 20
@@ -153,3 +155,12 @@ def test_ddp_on_two_cpu_processes(dataset_parquet, tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     ckpt = torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)
     assert ckpt["global_step"] == 4
+
+
+def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path):
+    cfg = compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.precision=bf16-mixed",
+                      "trainer.max_steps=3", "trainer.log_every_n_steps=1", "trainer.limit_val_batches=0",
+                      "validate_after_fit=false")
+    train(cfg)
+    losses = _train_losses(tmp_path / "run")
+    assert sorted(losses) == [0, 1, 2] and all(np.isfinite(list(losses.values())))
