@@ -46,19 +46,27 @@ def _xcorr(fa, fb, shape, P, workers):
     return out
 
 
+def _window_sums(g, axis):
+    """Along ``axis`` (length L), sums of g over [max(0, -d), L - max(0, d)) for d = -(L-1)..L-1 (2L-1 values)."""
+    g = np.moveaxis(g, axis, -1)
+    L = g.shape[-1]
+    prefix = np.zeros(g.shape[:-1] + (L + 1,))
+    np.cumsum(g, axis=-1, out=prefix[..., 1:])
+    out = np.empty(g.shape[:-1] + (2 * L - 1,))
+    # d <= 0: window [-d, L) = total - prefix[-d]; d > 0: window [0, L - d) = prefix[L - d].
+    np.subtract(prefix[..., L : L + 1], prefix[..., L - 1 :: -1], out=out[..., :L])
+    out[..., L:] = prefix[..., L - 1 : 0 : -1]
+    return np.moveaxis(out, -1, axis)
+
+
 def _box_sums(f, ny, nx):
     """Pair counts and sums of f and f^2 over the overlap O(s) = {x : x and x + s inside} of every shift s."""
     d_y = np.arange(-(ny - 1), ny)
     d_x = np.arange(-(nx - 1), nx)
-    r0, r1 = np.maximum(0, -d_y)[:, None], (ny - np.maximum(0, d_y))[:, None]
-    c0, c1 = np.maximum(0, -d_x)[None, :], (nx - np.maximum(0, d_x))[None, :]
-    n = ((r1 - r0) * (c1 - c0)).astype(np.float64)[None]
-    out = []
-    for g in (f, f * f):
-        integral = np.zeros((g.shape[0], ny + 1, nx + 1))
-        np.cumsum(np.cumsum(g, axis=1), axis=2, out=integral[:, 1:, 1:])
-        out.append(integral[:, r1, c1] - integral[:, r0, c1] - integral[:, r1, c0] + integral[:, r0, c0])
-    return n, out[0], out[1]
+    n = ((ny - np.abs(d_y))[:, None] * (nx - np.abs(d_x))[None, :]).astype(np.float64)[None]
+    s1 = _window_sums(_window_sums(f, -2), -1)
+    s11 = _window_sums(_window_sums(f * f, -2), -1)
+    return n, s1, s11
 
 
 def _flip(x):
@@ -95,25 +103,27 @@ def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
         s1 = _xcorr(f1, fv, (ny, nx), P, workers)  # sum f(x) v(x+s)
         s11 = _xcorr(f2, fv, (ny, nx), P, workers)
     s2 = _flip(s1)  # sum v(x) f(x+s) = sum f(y) v(y-s); n is symmetric, so vb below is flip(va)
-    # In-place arithmetic: these arrays are the batch's largest temporaries.
+    # In-place arithmetic with reused buffers: these arrays are the batch's largest temporaries.
+    tmp = np.multiply(s1, s1)
     va = np.multiply(n, s11, out=s11)
-    va -= s1 * s1
-    vb = _flip(va)
+    va -= tmp
+    np.multiply(s1, s2, out=tmp)
     s12 *= n
-    s12 -= s1 * s2
-    den = va * vb
-    tol2 = n * n
-    tol2 *= _VAR_TOL
-    bad = (va <= tol2) | (vb <= tol2)
-    if min_overlap > 1:
-        bad |= n < min_overlap
-    bad |= ~(sd > 0)[:, None, None]
+    s12 -= tmp
+    # n is point-symmetric, so vb = flip(va) and its test is the flipped test of va. Too small an overlap
+    # is folded into the same test with an infinite bar.
+    bar = n * n * _VAR_TOL
+    bar[n < min_overlap] = np.inf
+    bad = va <= bar
+    bad |= _flip(bad)
+    den = np.multiply(va, _flip(va), out=tmp)
     with np.errstate(invalid="ignore", divide="ignore"):
         np.sqrt(den, out=den)
         r = np.divide(s12, den, out=s12)
-    r[bad] = np.nan
+    np.copyto(r, np.nan, where=bad)
+    r[~(sd > 0)] = np.nan
     # Rounding can push |r| a hair past 1 on perfectly correlated overlaps.
-    r = np.clip(r, -1.0, 1.0)
+    np.clip(r, -1.0, 1.0, out=r)
     if nan_mode == "zero":
         r[np.isnan(r) & (sd > 0)[:, None, None]] = 0.0
     return r
