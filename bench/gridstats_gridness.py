@@ -47,12 +47,12 @@ def maps_for(n, count, rng, holes):
     return m
 
 
-def rate(fn, count, repeats):
+def rate(fn, count, repeats, clock=time.perf_counter):
     best = np.inf
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, clock() - t)
     return count / best
 
 
@@ -74,9 +74,12 @@ def main():
         gs.grid_scores(maps[:64])  # build the cached operators outside the timing
         fast = rate(lambda m=maps: gs.grid_scores(m), count, 3)
         fast1 = rate(lambda m=maps: gs.grid_scores(m, workers=1), count, 3)
+        cpu1 = rate(lambda m=maps: gs.grid_scores(m, workers=1), count, 3, time.process_time)
         base = rate(lambda m=maps[:base_count]: [per_map_scores(x) for x in m], base_count, 2)
-        print(f"{n}x{n} {'with 6 unvisited bins' if holes else 'fully visited'}: grid_scores {fast:,.0f} maps/s ({fast1:,.0f} on 1 thread); "
-              f"per-map baseline {base:,.0f} maps/s; ratio {fast / base:.0f}x")  # fmt: skip
+        cpub = rate(lambda m=maps[:base_count]: [per_map_scores(x) for x in m], base_count, 2, time.process_time)
+        what = "with 6 unvisited bins" if holes else "fully visited"
+        print(f"{n}x{n} {what}: grid_scores {fast:,.0f} maps/s ({fast1:,.0f} on 1 thread, {cpu1:,.0f} per CPU-second); "
+              f"per-map baseline {base:,.0f} maps/s ({cpub:,.0f} per CPU-second); ratio {fast / base:.0f}x")  # fmt: skip
 
 
 if __name__ == "__main__":
