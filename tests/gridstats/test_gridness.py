@@ -123,6 +123,12 @@ def test_degenerate_maps_give_nan_with_one_warning():
     assert np.isnan(g["score_60"]).all() and np.isnan(g["score_90"]).all()
 
 
+def test_tiny_maps_give_nan_not_an_error():
+    with pytest.warns(gs.GridstatsWarning):
+        g = gs.grid_scores(np.array([[1.0, 2.0], [3.0, 5.0]]))
+    assert np.isnan(g["score_60"]) and np.isnan(g["score_90"])
+
+
 def test_threads_do_not_change_results(rng):
     m = ndimage.gaussian_filter(rng.standard_normal((100, 16, 16)), (0, 1, 1))
     a, b = gs.grid_scores(m, workers=1), gs.grid_scores(m, workers=2)

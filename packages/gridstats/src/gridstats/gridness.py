@@ -47,11 +47,8 @@ def _geometry(n, inner, outer):
     op = _rotation.rotation_operator(M, _INTERPOLATED[0], half)
     ops = [op] + [_rotation.rotation_operator(M, a, half) for a in _INTERPOLATED[1:]]
     A = sparse.vstack(ops).tocsr()
-    area = K.sum(axis=1)
-    if (area == 0).any():
-        raise GridstatsInputError(
-            f"expected every annulus to hold bins, got an empty one for n={n}, inner={inner}, outer={outer}"
-        )
+    # An annulus without bins (maps of 2 x 2 bins) gives NaN through a NaN area, not an error.
+    area = np.where(K.sum(axis=1) > 0, K.sum(axis=1), np.nan)
     return half, inv90, K, A, area
 
 
@@ -392,6 +389,10 @@ def grid_scores(
         n_dead = sum(map(run, starts))
     if n_dead:
         warn(f"{n_dead} of {flat.shape[0]} maps are empty, constant or all-NaN: their grid scores are NaN")
+    n_undefined = int(np.isnan(res["score_60"]).sum()) - n_dead
+    if n_undefined > 0:
+        warn(f"{n_undefined} of {flat.shape[0]} maps have an undefined gridness (maps of {n} x {n} bins are too "
+             "small for the annuli, or their SAC is flat): NaN")  # fmt: skip
     return {k: v.reshape(lead) for k, v in res.items()}
 
 
