@@ -331,7 +331,8 @@ def grid_scores(
         ``score_60`` = mean(r60, r120) - mean(r30, r90, r150) and ``score_90`` = r90 - mean(r45, r135),
         each maximised over the annuli separately; ``mask_60`` and ``mask_90``, the outer radius (units of
         n) of the winning annulus; and ``spacing``, ``spacing_bins``, ``orientation``, ``n_peaks`` from
-        :func:`sac_peaks`. Empty, constant or all-NaN maps give NaN (with one warning).
+        :func:`sac_peaks`. Empty, constant, all-NaN or tiny maps (under 4 x 4 bins or under 9 visited
+        bins) give NaN (with one warning).
 
     References
     ----------
@@ -370,7 +371,8 @@ def grid_scores(
         else:
             sb = sac[sl]
         s60, s90 = _combine(_ring_batch(sb, geom, correlation), min_max)
-        dead = np.isnan(sb[:, n - 1, n - 1])
+        # Tiny maps (under 4 x 4 bins, or under 9 visited bins) have no meaningful annuli: NaN.
+        dead = np.isnan(sb[:, n - 1, n - 1]) | (n < 4) | (np.isfinite(flat[sl]).sum(axis=(1, 2)) < 9)
         for key, (best, k) in (("60", _best(s60, radii)), ("90", _best(s90, radii))):
             best[dead] = k[dead] = np.nan
             res["score_" + key][sl], res["mask_" + key][sl] = best, k
@@ -388,7 +390,7 @@ def grid_scores(
     else:
         n_dead = sum(map(run, starts))
     if n_dead:
-        warn(f"{n_dead} of {flat.shape[0]} maps are empty, constant or all-NaN: their grid scores are NaN")
+        warn(f"{n_dead} of {flat.shape[0]} maps are empty, constant, all-NaN or tiny: their grid scores are NaN")
     n_undefined = int(np.isnan(res["score_60"]).sum()) - n_dead
     if n_undefined > 0:
         warn(f"{n_undefined} of {flat.shape[0]} maps have an undefined gridness (maps of {n} x {n} bins are too "
