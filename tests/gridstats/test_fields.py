@@ -46,8 +46,9 @@ def test_fields_are_counted_and_small_ones_dropped():
     assert labels[1, 30, 2] == 0 and set(np.unique(labels[0])) == {0, 1, 2}
 
 
-def test_no_field_gives_nan():
-    assert np.isnan(gs.border_scores(np.zeros((8, 8)))["border"])
+def test_no_field_or_constant_map_gives_nan():
+    b = gs.border_scores(np.stack([np.zeros((8, 8)), np.full((8, 8), 2.0), np.full((8, 8), np.nan)]))
+    assert np.isnan(b["border"]).all()
 
 
 def test_coherence_separates_noise_from_smooth_maps(rng):

@@ -77,10 +77,10 @@ def test_min_max_variant_follows_its_formula(smooth_maps):
 
 
 @pytest.mark.parametrize("spacing", [1.0, 1.4, 2.0, 2.6])
-@pytest.mark.parametrize("orientation", [0.0, 13.0, 41.0])
-def test_hexagonal_grids_score_high_and_recover_spacing_and_orientation(synth, spacing, orientation):
+@pytest.mark.parametrize("orientation, phase", [(0.0, (0.0, 0.0)), (13.0, (0.3, -0.7)), (41.0, (-1.1, 0.45))])
+def test_hexagonal_grids_score_high_and_recover_spacing_and_orientation(synth, spacing, orientation, phase):
     X, Y = synth.bin_centres(32)
-    m = synth.hex_grid(X, Y, spacing, orientation, phase=(0.3, -0.7))
+    m = synth.hex_grid(X, Y, spacing, orientation, phase=phase)
     g = gs.grid_scores(m, extent=synth.EXTENT)
     assert g["score_60"] > 1.0
     assert g["score_60"] > g["score_90"] + 0.4

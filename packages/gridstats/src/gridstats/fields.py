@@ -107,7 +107,7 @@ def border_scores(maps, *, threshold=0.3, min_area=0.02):
         ``border`` = (C_M - d_m) / (C_M + d_m) in [-1, 1]; ``border_cm``, C_M, the largest fraction of one
         wall's visited bins covered by one field; ``border_dm``, d_m, the rate-weighted mean distance of
         the field bins to the nearest wall (from the bin centre, so an edge bin is 0.5 bin away) divided by
-        half the shorter side (in bins). NaN for maps without a field.
+        half the shorter side (in bins). NaN for maps without a field and for constant maps.
 
     References
     ----------
@@ -143,7 +143,10 @@ def border_scores(maps, *, threshold=0.3, min_area=0.02):
     with np.errstate(invalid="ignore", divide="ignore"):
         dm = (w * dist).sum(axis=(-2, -1)) / w.sum(axis=(-2, -1)) / (min(ny, nx) / 2)
         b = (cm - dm) / (cm + dm)
-    none = n_fields == 0
+    # A flat map is one "field" over everything; its score says nothing about borders.
+    with np.errstate(invalid="ignore"):
+        flat = ~(np.nanmax(np.where(np.isnan(r), -np.inf, r), axis=(-2, -1)) > np.nanmin(np.where(np.isnan(r), np.inf, r), axis=(-2, -1)))
+    none = (n_fields == 0) | flat
     for a in (b, cm, dm):
         a[none] = np.nan
     return {"border": b.reshape(lead), "border_cm": cm.reshape(lead), "border_dm": dm.reshape(lead)}
