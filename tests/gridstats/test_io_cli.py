@@ -148,3 +148,14 @@ def test_help_explains_commands():
     assert r.exit_code == 0 and all(c in r.output for c in ("score", "plot", "report"))
     r = CliRunner().invoke(app, ["score", "--help"])
     assert "--null" in r.output and "--extent" in r.output
+
+
+@pytest.mark.parametrize("args", [["score", "x.npz", "--out", "s.parquet", "--bins", "1"], ["score"], ["nosuch"]])
+def test_usage_errors_are_one_line_too(tmp_path, args):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "gridstats.cli", *args], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2
+    assert r.stdout == "" and len(r.stderr.strip().splitlines()) == 1
+    assert r.stderr.startswith("gridstats: error:")

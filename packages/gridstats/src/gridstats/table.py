@@ -227,6 +227,7 @@ def score(
     g = grid_scores(maps, extent=ext, nan_mode=nan_mode, min_max=min_max)
     cols = {"unit": np.arange(U, dtype=np.int64)}
     cols.update(g)
+    cols["n_peaks"] = g["n_peaks"].astype(np.int64)
     cols["n_fields"] = field_labels(maps)[1]
     cols["coherence"] = spatial_coherence(maps)
     cols.update(border_scores(maps))
