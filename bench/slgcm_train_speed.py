@@ -13,7 +13,7 @@ core         slgcm's step without Lightning: targets from the ensembles, initial
              ``GridCellNet``, loss, backward, value clipping, ``TFRMSProp``.
 core_bf16    the same under ``torch.autocast("cpu", torch.bfloat16)`` (``trainer.precision=bf16-mixed``).
 lightning    ``Trainer.fit`` from the real Hydra config on an in-memory Parquet dataset, steady state only
-             (a callback times steps 10 … end).
+             (a callback times steps 10 … end); ``lightning_bf16`` with ``trainer.precision=bf16-mixed``.
 
 Usage: ``python bench/slgcm_train_speed.py [--threads 2] [--reps 5] [--seconds 1.5] [--probe-memory]``.
 """
@@ -243,12 +243,13 @@ def main() -> None:
               f"memory-mode DataLoader at batch 64: {loader:,.0f} trajectories/s")
         for B in (int(b) for b in args.batches.split(",")):
             cases = {"baseline": baseline_step(B), "core": core_step(B), "core_bf16": core_step(B, bf16=True)}
-            res = {k: [] for k in [*cases, "lightning"]}
+            res = {k: [] for k in [*cases, "lightning", "lightning_bf16"]}
             for _ in range(args.reps):
                 for k, fn in cases.items():
                     res[k].append(rate(fn, B, args.seconds))
                 steps = 10 + max(20, int(args.seconds * res["core"][-1] / B))
                 res["lightning"].append(lightning_run(data, B, steps))
+                res["lightning_bf16"].append(lightning_run(data, B, steps, precision="bf16-mixed"))
             base = statistics.median(res["baseline"])
             for k, v in res.items():
                 med = statistics.median(v)
@@ -276,6 +277,7 @@ def _save_ckpt(data: Path, ckpt: Path) -> None:
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("train", overrides=[f"data.root={data}", "trainer.max_steps=1", "trainer.limit_val_batches=0",
+                                          "trainer.enable_model_summary=false",
                                           "logger=none", "trainer.enable_progress_bar=false",
                                           "validate_after_fit=false", f"paths.output_dir={out}"])
     train(cfg)

@@ -26,5 +26,6 @@ trainer:
   val_check_interval: 1000
 callbacks:
   activation_snapshots:
-    every_n_steps: 1000
-    n_trajectories: 2000
+    # 1000 trajectories x 100 steps x 256 units is 100 MB of float32 per snapshot
+    every_n_steps: 2000
+    n_trajectories: 1000
