@@ -7,9 +7,10 @@ See ``docs/gridstats.md`` for every definition and convention.
 from ._validation import GridstatsInputError, GridstatsWarning
 from .autocorr import autocorrelograms
 from .fields import border_scores, field_labels, spatial_coherence
-from .gridness import grid_scores, ring_correlations, sac_peaks
+from .gridness import grid_scores, ring_correlations
 from .headdirection import hd_scores
 from .information import spatial_information
+from .peaks import sac_peaks
 from .ratemaps import ratemaps, smooth_maps
 from .shuffle import null_thresholds, shuffle_thresholds
 from .table import Thresholds, classify, score
