@@ -59,7 +59,7 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
     idx = _top(col["score_60"], top)
     if idx.size:
         maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
-        titles = [f"u{u} {cls[u]}\ng60 {col['score_60'][u]:.2f} g90 {col['score_90'][u]:.2f} sp {col['spacing'][u]:.2f}m"
+        titles = [f"u{u} {cls[u]}\ng60 {col['score_60'][u]:.2f} g90 {col['score_90'][u]:.2f} sp {_m(col['spacing'][u])}"
                   for u in idx]  # fmt: skip
         fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by 60° gridness")
         out["grid_ratemaps"] = plots.save_figure(fig, out_dir / "grid_ratemaps")
@@ -79,6 +79,10 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
             fig = plots.polar_grid(h["tuning"], h["bin_centres"], titles, suptitle="Head-direction tuning, top units")
             out["hd_polar"] = plots.save_figure(fig, out_dir / "hd_polar")
     return out
+
+
+def _m(v):
+    return "–" if not np.isfinite(v) else f"{v:.2f} m"
 
 
 def _fmt(v):
