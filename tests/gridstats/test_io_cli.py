@@ -159,3 +159,22 @@ def test_usage_errors_are_one_line_too(tmp_path, args):
     assert r.returncode == 2
     assert r.stdout == "" and len(r.stderr.strip().splitlines()) == 1
     assert r.stderr.startswith("gridstats: error:")
+
+
+def test_cli_null_file_and_shuffles_are_used_and_recorded(tmp_path, arrays, rng):
+    np.savez(tmp_path / "a.npz", **arrays)
+    null = dict(arrays, activations=rng.standard_normal(arrays["activations"].shape).astype(np.float32))
+    np.savez(tmp_path / "null.npz", **null)
+    out = tmp_path / "s.parquet"
+    r = CliRunner().invoke(app, ["score", str(tmp_path / "a.npz"), "--out", str(out), "--null",
+                                 str(tmp_path / "null.npz"), "--shuffles", "3", "--seed", "11"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    t = pq.read_table(out)
+    meta = json.loads(t.schema.metadata[b"gridstats"])
+    assert meta["shuffle"]["seed"] == 11 and len(meta["shuffle"]["shifts"]) == 3
+    null_bar = meta["null"]["score_60"]["95"]
+    bars = np.asarray(t["grid_threshold"])
+    # every bar is at least the fixed one, the null file's 95th percentile and the unit's own shuffles
+    assert (bars >= max(0.37, null_bar) - 1e-12).all()
+    np.testing.assert_allclose(bars, np.maximum(max(0.37, null_bar), np.asarray(t["score_60_p95"])))
+    assert t["class"].to_pylist()[:4] == ["grid"] * 4
