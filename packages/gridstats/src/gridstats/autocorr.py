@@ -102,28 +102,35 @@ def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
         n = np.rint(_xcorr(fv, fv, (ny, nx), P, workers))
         s1 = _xcorr(f1, fv, (ny, nx), P, workers)  # sum f(x) v(x+s)
         s11 = _xcorr(f2, fv, (ny, nx), P, workers)
-    s2 = _flip(s1)  # sum v(x) f(x+s) = sum f(y) v(y-s); n is symmetric, so vb below is flip(va)
-    # In-place arithmetic with reused buffers: these arrays are the batch's largest temporaries.
-    tmp = np.multiply(s1, s1)
+    # r(-s) = r(s) exactly in theory, so compute the shifts with dy <= 0 (the first ny rows) and mirror them:
+    # half the arithmetic, and an output that is point-symmetric to the last bit.
+    M_y, M_x = 2 * ny - 1, 2 * nx - 1
     va = np.multiply(n, s11, out=s11)
-    va -= tmp
-    np.multiply(s1, s2, out=tmp)
-    s12 *= n
-    s12 -= tmp
-    # n is point-symmetric, so vb = flip(va) and its test is the flipped test of va. Too small an overlap
-    # is folded into the same test with an infinite bar.
-    bar = n * n * _VAR_TOL
-    bar[n < min_overlap] = np.inf
-    bad = va <= bar
-    bad |= _flip(bad)
-    den = np.multiply(va, _flip(va), out=tmp)
+    va -= s1 * s1
+    top = slice(0, ny)
+    n_t = n[:, top]
+    s2_t = _flip(s1)[:, top]  # sum v(x) f(x+s) = sum f(y) v(y-s)
+    vb_t = _flip(va)[:, top]  # n is point-symmetric, so vb = flip(va)
+    va_t = va[:, top]
+    cov = s12[:, top]
+    cov *= n_t
+    cov -= s1[:, top] * s2_t
+    # Too small an overlap is folded into the variance test with an infinite bar.
+    bar = n_t * n_t * _VAR_TOL
+    bar[n_t < min_overlap] = np.inf
+    bad = (va_t <= bar) | (vb_t <= bar)
+    den = va_t * vb_t
     with np.errstate(invalid="ignore", divide="ignore"):
         np.sqrt(den, out=den)
-        r = np.divide(s12, den, out=s12)
-    np.copyto(r, np.nan, where=bad)
-    r[~(sd > 0)] = np.nan
+        np.divide(cov, den, out=cov)
+    np.copyto(cov, np.nan, where=bad)
     # Rounding can push |r| a hair past 1 on perfectly correlated overlaps.
-    np.clip(r, -1.0, 1.0, out=r)
+    np.clip(cov, -1.0, 1.0, out=cov)
+    r = np.empty((B, M_y, M_x))
+    r[:, :ny] = cov
+    r[:, ny:] = cov[:, ny - 2 :: -1, ::-1]
+    r[:, ny - 1, nx:] = cov[:, ny - 1, nx - 2 :: -1]
+    r[~(sd > 0)] = np.nan
     if nan_mode == "zero":
         r[np.isnan(r) & (sd > 0)[:, None, None]] = 0.0
     return r

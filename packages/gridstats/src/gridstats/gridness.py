@@ -99,13 +99,14 @@ def _check_radii(inner_radius, outer_radii):
     return float(inner_radius), outer
 
 
-def _ring_batch(b, geom, correlation):
-    """(B, n_annuli, 7) ring correlations of a (B, M, M) batch of SACs."""
+def _ring_batch(b, geom, correlation, symmetric=False):
+    """(B, n_annuli, 7) ring correlations of a (B, M, M) batch of SACs (``symmetric``: exactly point-symmetric)."""
     half, inv90, K, A, area = geom
     h = half.size
     b = np.nan_to_num(b, nan=0.0)
-    # Symmetrise so that the half-annulus sums equal half of the full ones exactly.
-    b = 0.5 * (b + b[:, ::-1, ::-1])
+    if not symmetric:
+        # Symmetrise so that the half-annulus sums equal half of the full ones exactly.
+        b = 0.5 * (b + b[:, ::-1, ::-1])
     coef = _rotation.prefilter(b).reshape(b.shape[0], -1)
     # Units last everywhere below: the sparse product and the gathers then read contiguous rows.
     rot = A @ np.ascontiguousarray(coef.T)  # (3h, B)
@@ -236,7 +237,7 @@ def grid_scores(
             sb = sac_batch(b, np.isfinite(b), nan_mode=nan_mode)
         else:
             sb = sac[sl]
-        s60, s90 = _combine(_ring_batch(sb, geom, correlation), min_max)
+        s60, s90 = _combine(_ring_batch(sb, geom, correlation, symmetric=sac is None), min_max)
         # Tiny maps (under 4 x 4 bins, or under 9 visited bins) have no meaningful annuli: NaN.
         dead = np.isnan(sb[:, n - 1, n - 1]) | (n < 4) | (np.isfinite(flat[sl]).sum(axis=(1, 2)) < 9)
         for key, (best, k) in (("60", _best(s60, radii)), ("90", _best(s90, radii))):
