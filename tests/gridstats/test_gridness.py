@@ -139,3 +139,16 @@ def test_threads_do_not_change_results(rng):
 def test_non_square_maps_are_rejected():
     with pytest.raises(gs.GridstatsInputError, match="square"):
         gs.grid_scores(np.zeros((8, 9)))
+
+
+def test_row_median_helper_matches_numpy(rng):
+    import warnings
+
+    from gridstats.peaks import _row_nanmedian
+
+    x = rng.random((500, 6))
+    x[rng.random(x.shape) < 0.4] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows
+        ref = np.nanmedian(x, axis=1)
+    np.testing.assert_allclose(_row_nanmedian(x), ref, equal_nan=True)

@@ -20,6 +20,17 @@ def _bin_size(extent, n_bins):
     return (x1 - x0) / nx, (y1 - y0) / ny
 
 
+def _row_nanmedian(x):
+    """Median of the finite values of each row (np.nanmedian is slow on many short rows)."""
+    srt = np.sort(x, axis=1)  # NaN sorts last
+    k = np.isfinite(x).sum(axis=1)
+    rows = np.arange(x.shape[0])
+    # The two middle values (the same one when k is odd).
+    lo = srt[rows, np.maximum(k - 1, 0) // 2]
+    hi = srt[rows, np.minimum(k // 2, x.shape[1] - 1)]
+    return np.where(k > 0, 0.5 * (lo + hi), np.nan)
+
+
 def _is_local_max(x):
     """x >= each of its 8 neighbours (edges compare with -inf), for a (B, M, M) batch."""
     p = np.pad(x, ((0, 0), (1, 1), (1, 1)), constant_values=-np.inf)
@@ -89,9 +100,9 @@ def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
     med = np.full(B, np.nan)
     spacing = np.full(B, np.nan)
     if enough.any():
-        med[enough] = np.nanmedian(db[enough], axis=1)
+        med[enough] = _row_nanmedian(db[enough])
         if not np.isnan(bw):
-            spacing[enough] = np.nanmedian(dm[enough], axis=1)
+            spacing[enough] = _row_nanmedian(dm[enough])
     with np.errstate(invalid="ignore"):
         n_peaks = (np.abs(db - med[:, None]) <= tolerance * med[:, None]).sum(axis=1)
     orientation = np.where(enough, ang.min(axis=1), np.nan)
