@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._validation import GridstatsInputError, check_bins, check_extent
+from ._validation import GridstatsInputError, GridstatsWarning, check_bins, check_extent
 from .fields import border_scores
 from .gridness import grid_scores
 from .headdirection import hd_scores
@@ -93,20 +93,13 @@ def shuffle_thresholds(
     occupancy = np.bincount(index[index >= 0], minlength=ny * nx).reshape(ny, nx)
     hd = None if headings is None else np.asarray(headings, dtype=np.float64).reshape(-1)
     null = {k: np.full((int(n_shuffles), act.shape[1]), np.nan) for k in NULL_SCORES}
-    for i, s in enumerate(shifts):
-        # Pair activation t with position t + s: roll the bin index rather than copy the activations.
-        sums, counts = binned_sums(np.roll(index, -int(s)), act, ny * nx)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            maps = (sums / counts).reshape(-1, ny, nx)
-        g = grid_scores(maps, extent=ext)
-        null["score_60"][i] = g["score_60"]
-        null["score_90"][i] = g["score_90"]
-        null["border"][i] = border_scores(maps)["border"]
-        null["spatial_info"][i] = spatial_information(maps, occupancy)
-        if hd is not None:
-            null["mvl"][i] = hd_scores(np.roll(hd, -int(s)), act, bins=hd_bins, rayleigh=False)["mvl"]
-        if progress is not None:
-            progress(i + 1, int(n_shuffles))
+    with warnings.catch_warnings():
+        # Degenerate maps warn once when the real data are scored, not once per shuffle.
+        warnings.simplefilter("ignore", GridstatsWarning)
+        for i, s in enumerate(shifts):
+            _one_shuffle(i, int(s), index, act, ny, nx, ext, occupancy, hd, hd_bins, null)
+            if progress is not None:
+                progress(i + 1, int(n_shuffles))
     return {
         "seed": int(seed),
         "n_shuffles": int(n_shuffles),
@@ -115,6 +108,21 @@ def shuffle_thresholds(
         "per_unit": {k: _percentiles(v, percentiles, axis=0) for k, v in null.items()},
         "population": {k: {p: float(t) for p, t in _percentiles(v, percentiles).items()} for k, v in null.items()},
     }
+
+
+def _one_shuffle(i, s, index, act, ny, nx, ext, occupancy, hd, hd_bins, null):
+    """Scores of shuffle ``i`` (lag ``s`` samples) into row ``i`` of each array in ``null``."""
+    # Pair activation t with position t + s: roll the bin index rather than copy the activations.
+    sums, counts = binned_sums(np.roll(index, -s), act, ny * nx)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        maps = (sums / counts).reshape(-1, ny, nx)
+    g = grid_scores(maps, extent=ext)
+    null["score_60"][i] = g["score_60"]
+    null["score_90"][i] = g["score_90"]
+    null["border"][i] = border_scores(maps)["border"]
+    null["spatial_info"][i] = spatial_information(maps, occupancy)
+    if hd is not None:
+        null["mvl"][i] = hd_scores(np.roll(hd, -s), act, bins=hd_bins, rayleigh=False)["mvl"]
 
 
 def null_thresholds(table, *, percentiles=(95, 99)):
