@@ -46,27 +46,28 @@ def _xcorr(fa, fb, shape, P, workers):
     return out
 
 
-def _window_sums(g, axis):
-    """Along ``axis`` (length L), sums of g over [max(0, -d), L - max(0, d)) for d = -(L-1)..L-1 (2L-1 values)."""
-    g = np.moveaxis(g, axis, -1)
-    L = g.shape[-1]
-    prefix = np.zeros(g.shape[:-1] + (L + 1,))
-    np.cumsum(g, axis=-1, out=prefix[..., 1:])
-    out = np.empty(g.shape[:-1] + (2 * L - 1,))
-    # d <= 0: window [-d, L) = total - prefix[-d]; d > 0: window [0, L - d) = prefix[L - d].
-    np.subtract(prefix[..., L : L + 1], prefix[..., L - 1 :: -1], out=out[..., :L])
-    out[..., L:] = prefix[..., L - 1 : 0 : -1]
-    return np.moveaxis(out, -1, axis)
-
-
 def _box_sums(f, ny, nx):
-    """Pair counts and sums of f and f^2 over the overlap O(s) = {x : x and x + s inside} of every shift s."""
+    """Pair counts and sums of f and f^2 over the overlap O(s) = {x : x and x + s inside} of every shift s.
+
+    Along each axis of length L, the window for shift d is [max(0, -d), L - max(0, d)): for d <= 0 that is
+    the total minus a prefix sum, for d > 0 a prefix sum. f and f^2 go through together.
+    """
+    B = f.shape[0]
+    g = np.concatenate([f, f * f])
+    rows = np.zeros((2 * B, ny + 1, nx))
+    np.cumsum(g, axis=1, out=rows[:, 1:])
+    w = np.empty((2 * B, 2 * ny - 1, nx))
+    np.subtract(rows[:, ny : ny + 1], rows[:, ny - 1 :: -1], out=w[:, :ny])
+    w[:, ny:] = rows[:, ny - 1 : 0 : -1]
+    cols = np.zeros((2 * B, 2 * ny - 1, nx + 1))
+    np.cumsum(w, axis=2, out=cols[..., 1:])
+    out = np.empty((2 * B, 2 * ny - 1, 2 * nx - 1))
+    np.subtract(cols[..., nx : nx + 1], cols[..., nx - 1 :: -1], out=out[..., :nx])
+    out[..., nx:] = cols[..., nx - 1 : 0 : -1]
     d_y = np.arange(-(ny - 1), ny)
     d_x = np.arange(-(nx - 1), nx)
     n = ((ny - np.abs(d_y))[:, None] * (nx - np.abs(d_x))[None, :]).astype(np.float64)[None]
-    s1 = _window_sums(_window_sums(f, -2), -1)
-    s11 = _window_sums(_window_sums(f * f, -2), -1)
-    return n, s1, s11
+    return n, out[:B], out[B:]
 
 
 def _flip(x):
