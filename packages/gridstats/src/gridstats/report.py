@@ -22,9 +22,13 @@ _COLUMNS = ("unit", "class", "score_60", "score_90", "spacing", "orientation", "
             "border", "mvl", "preferred_direction", "spatial_info")  # fmt: skip
 
 
-def _top(values, k):
+def _top(values, k, members=None):
+    """Indices of the k best finite values, units of the class (``members``) first."""
     v = np.asarray(values, dtype=np.float64)
-    order = np.argsort(np.where(np.isnan(v), np.inf, -v), kind="stable")  # NaN last
+    key = np.where(np.isnan(v), np.inf, -v)  # NaN last
+    if members is not None:
+        key = key + np.where(members, 0.0, 1e12)
+    order = np.argsort(key, kind="stable")
     return order[: min(k, int(np.isfinite(v).sum()))]
 
 
@@ -49,14 +53,15 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
     figures : dict
         Figure name -> list of written paths: ``grid_ratemaps`` and ``grid_sacs`` (top units by 60-degree
         gridness, the paper's Figures 10 and 11), ``border_ratemaps`` (top by border score) and
-        ``hd_polar`` (top by resultant length, when headings are present).
+        ``hd_polar`` (top by resultant length, when headings are present). Units of the figure's class
+        come first, best first; the rest of the panels go to the best of the other units.
     """
     out_dir = Path(out_dir)
     ext = data["extent"]
     col = {k: np.asarray(table[k]) for k in table.column_names if k != "class"}
     cls = table["class"].to_pylist()
     out = {}
-    idx = _top(col["score_60"], top)
+    idx = _top(col["score_60"], top, col["is_grid"])
     if idx.size:
         maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
         titles = [f"u{u} {cls[u]}\ng60 {col['score_60'][u]:.2f} g90 {col['score_90'][u]:.2f} sp {_m(col['spacing'][u])}"
@@ -65,14 +70,14 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
         out["grid_ratemaps"] = plots.save_figure(fig, out_dir / "grid_ratemaps")
         fig = plots.sac_grid(autocorrelograms(maps), titles, suptitle="Autocorrelograms, top units by 60° gridness")
         out["grid_sacs"] = plots.save_figure(fig, out_dir / "grid_sacs")
-    idx = _top(col["border"], top)
+    idx = _top(col["border"], top, col["is_border"])
     if idx.size:
         maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
         titles = [f"u{u} {cls[u]}\nb {col['border'][u]:.2f} cM {col['border_cm'][u]:.2f}" for u in idx]
         fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by border score")
         out["border_ratemaps"] = plots.save_figure(fig, out_dir / "border_ratemaps")
     if data.get("headings") is not None:
-        idx = _top(col["mvl"], top)
+        idx = _top(col["mvl"], top, col["is_hd"])
         if idx.size:
             h = hd_scores(data["headings"], data["activations"][:, idx], bins=hd_bins, rayleigh=False)
             titles = [f"u{u} {cls[u]}\nR {col['mvl'][u]:.2f} at {round(col['preferred_direction'][u]) % 360}°" for u in idx]
