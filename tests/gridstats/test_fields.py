@@ -74,3 +74,24 @@ def test_coherence_matches_brute_force_with_holes(rng):
                 a.append(m[yy, xx])
                 b.append(np.mean(nb))
     assert gs.spatial_coherence(m) == pytest.approx(np.corrcoef(a, b)[0, 1], abs=1e-12)
+
+
+def test_a_near_uniform_map_is_not_a_border_map(rng):
+    # Everything is above 0.3 of the peak: one "field" over the arena would give C_M = 1, d_m = 1/3 and
+    # b = 0.5 (the bar). Fields over max_area = half of the map are ignored, so there is no field.
+    flat = np.ones((32, 32)) + 1e-3 * rng.standard_normal((32, 32))
+    signed = rng.standard_normal((32, 32))  # shifted to min 0: ~90 % of bins above 0.3 of the peak
+    b = gs.border_scores(np.stack([flat, signed]))
+    assert np.isnan(b["border"]).all()
+    assert gs.border_scores(flat, max_area=1.0)["border"] == pytest.approx(0.5, abs=0.01)
+
+
+def test_max_area_is_a_fraction_of_the_map():
+    # A field over the left 15 (47 %) or 17 (53 %) of 32 columns: kept, then dropped at max_area 0.5.
+    x, y = grid_xy()
+    maps = np.stack([(x < 15).astype(float), (x < 17).astype(float)])
+    b = gs.border_scores(maps)
+    assert b["border_cm"][0] == 1.0 and np.isfinite(b["border"][0])
+    assert np.isnan(b["border"][1])
+    _, n = gs.field_labels(maps, max_area=0.5)
+    np.testing.assert_array_equal(n, [1, 0])

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from scipy import ndimage
+from scipy import ndimage, signal
 
 import gridstats as gs
 from gridstats.gridness import ANGLES
@@ -29,13 +29,49 @@ def brute_ring_correlations(sac, correlation="deepmind"):
     return out
 
 
+def deepmind_sac(seq1):
+    """DeepMind's GridScorer.calculate_sac (grid-cells scores.py), transcribed line by line.
+
+    Independent of gridstats: direct convolutions of the raw map (NaN read as 0, all bins counted), and
+    NaN/inf correlations set to 0 (DeepMind's nan_to_num; its inf would be 1.8e308, never met here).
+    """
+    def filter2(b, x):
+        return signal.convolve2d(x, np.rot90(b, 2), mode="full")
+
+    seq1 = np.nan_to_num(seq1)
+    seq2 = seq1
+    ones = np.ones(seq1.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        seq1_x_seq2 = filter2(seq1, seq2)
+        sum_seq1 = filter2(seq1, ones)
+        sum_seq2 = filter2(ones, seq2)
+        sum_seq1_sq = filter2(np.square(seq1), ones)
+        sum_seq2_sq = filter2(ones, np.square(seq2))
+        n_bins = filter2(ones, ones)
+        n_bins_sq = np.square(n_bins)
+        std_seq1 = np.power(sum_seq1_sq / n_bins - np.square(sum_seq1) / n_bins_sq, 0.5)
+        std_seq2 = np.power(sum_seq2_sq / n_bins - np.square(sum_seq2) / n_bins_sq, 0.5)
+        covar = seq1_x_seq2 / n_bins - sum_seq1 * sum_seq2 / n_bins_sq
+        x_coef = covar / (std_seq1 * std_seq2)
+    return np.where(np.isfinite(x_coef), x_coef, 0.0)
+
+
 def deepmind_scores(m):
-    """Full DeepMind GridScorer.get_scores semantics: zero-filled SAC, 7 rotations, 10 annuli, max."""
-    corr = brute_ring_correlations(gs.autocorrelograms(m, nan_mode="zero"))
+    """Full DeepMind GridScorer.get_scores semantics: its SAC, 7 rotations, 10 annuli, max."""
+    corr = brute_ring_correlations(deepmind_sac(m))
     c = dict(zip(ANGLES, corr.T, strict=True))
     s60 = (c[60] + c[120]) / 2 - (c[30] + c[90] + c[150]) / 3
     s90 = c[90] - (c[45] + c[135]) / 2
     return s60.max(), s90.max()
+
+
+def place_fields(n, sigmas, holes=False):
+    """Noise-free Gaussian fields on n x n bins (tails down to ~1e-40, where FFT sums lose all digits)."""
+    y, x = np.mgrid[0:n, 0:n] + 0.5
+    m = np.stack([np.exp(-((x - 0.55 * n) ** 2 + (y - 0.4 * n) ** 2) / (2 * s**2)) for s in sigmas])
+    if holes:
+        m[0, :4, :6] = np.nan
+    return m
 
 
 @pytest.fixture
@@ -60,12 +96,25 @@ def test_ring_correlations_match_on_a_32_bin_sac(rng):
     np.testing.assert_allclose(gs.ring_correlations(sac), brute_ring_correlations(sac), atol=1e-9, rtol=0)
 
 
-def test_grid_scores_reproduce_deepmind(smooth_maps):
-    g = gs.grid_scores(smooth_maps, nan_mode="zero")
-    for i in range(3):
-        s60, s90 = deepmind_scores(smooth_maps[i])
+@pytest.mark.parametrize("which", ["smooth", "place20", "place32"])
+def test_grid_scores_reproduce_deepmind(smooth_maps, synth, which):
+    if which == "smooth":
+        maps = smooth_maps
+    elif which == "place20":
+        maps = place_fields(20, [2.0, 1.2], holes=True)  # DeepMind: score_90 0.775 and 0.736
+    else:
+        X, Y = synth.bin_centres(32)
+        maps = np.exp(-((X - 0.5) ** 2 + (Y + 0.4) ** 2) / (2 * 0.6**2))[None]  # DeepMind: score_90 0.759
+    sac = gs.autocorrelograms(maps, nan_mode="zero")
+    g = gs.grid_scores(maps, nan_mode="zero")
+    for i in range(len(maps)):
+        np.testing.assert_allclose(sac[i], deepmind_sac(maps[i]), atol=1e-9, rtol=0)
+        s60, s90 = deepmind_scores(maps[i])
         assert g["score_60"][i] == pytest.approx(s60, abs=1e-9)
         assert g["score_90"][i] == pytest.approx(s90, abs=1e-9)
+    if which != "smooth":
+        # DeepMind's +-1 at the outer shifts (tiny but non-zero overlap variance) set these scores.
+        assert (g["score_90"] > 0.7).all()
 
 
 def test_min_max_variant_follows_its_formula(smooth_maps):
@@ -106,6 +155,12 @@ def test_place_field_band_and_noise_score_low(synth, rng):
     noise = rng.standard_normal((32, 32))
     g = gs.grid_scores(np.stack([place, band, noise]))
     assert (g["score_60"] < 0.3).all()
+    # Well below a square grid's 90-degree score (> 1, above). The place field's 0.31 comes from the SAC
+    # inside the overlaps that have a defined variance; DeepMind's nan_mode="zero" gives it 0.76 (tested
+    # against the transcription above), from +-1 values at the outer shifts.
+    assert (g["score_90"] < 0.4).all()
+    z = gs.grid_scores(np.stack([band, noise]), nan_mode="zero")
+    assert (z["score_60"] < 0.3).all() and (z["score_90"] < 0.4).all()
 
 
 def test_nan_holes_are_scored_not_propagated(synth):

@@ -178,3 +178,54 @@ def test_cli_null_file_and_shuffles_are_used_and_recorded(tmp_path, arrays, rng)
     assert (bars >= max(0.37, null_bar) - 1e-12).all()
     np.testing.assert_allclose(bars, np.maximum(max(0.37, null_bar), np.asarray(t["score_60_p95"])))
     assert t["class"].to_pylist()[:4] == ["grid"] * 4
+
+
+def _bad_files(d, a):
+    """Files that must be refused as bad input (exit 2), each with the words its error must contain."""
+    np.savez(d / "ok.npz", activations=a["activations"], positions=a["positions"])
+    (d / "garbage.npz").write_bytes(b"hello world")
+    (d / "truncated.npz").write_bytes((d / "ok.npz").read_bytes()[:5000])
+    (d / "garbage.h5").write_bytes(b"hello world")
+    (d / "garbage.parquet").write_bytes(b"hello world")
+    with h5py.File(d / "group.h5", "w") as f:
+        f.create_group("activations")
+        f["positions"] = a["positions"]
+    np.savez(d / "no_units.npz", activations=np.zeros((100, 0)), positions=np.zeros((100, 2)))
+    np.savez(d / "no_samples.npz", activations=np.zeros((0, 3)), positions=np.zeros((0, 2)))
+    return {
+        "garbage.npz": "could not read it as .npz",
+        "truncated.npz": "could not read it as .npz",
+        "garbage.h5": "could not read it as .h5",
+        "garbage.parquet": "could not read it as .parquet",
+        "group.h5": "expected 'activations' to be a dataset, got a Group",
+        "no_units.npz": "'activations' with at least one sample and one unit, got shape (100, 0)",
+        "no_samples.npz": "'activations' with at least one sample and one unit, got shape (0, 3)",
+    }
+
+
+def test_damaged_or_empty_files_are_bad_input_not_internal_errors(tmp_path, arrays):
+    expected = _bad_files(tmp_path, arrays)
+    for name, message in expected.items():
+        r = CliRunner().invoke(app, ["score", str(tmp_path / name), "--out", str(tmp_path / "s.parquet")])
+        lines = [ln for ln in r.output.splitlines() if ln.strip()]
+        assert r.exit_code == 2, (name, r.output)
+        assert len(lines) == 1 and lines[0].startswith("gridstats: error:"), (name, r.output)
+        assert message in lines[0] and "internal" not in lines[0], (name, lines[0])
+
+
+def test_bad_extent_option_is_not_blamed_on_the_file(tmp_path, arrays):
+    np.savez(tmp_path / "a.npz", **arrays)
+    r = CliRunner().invoke(app, ["score", str(tmp_path / "a.npz"), "--out", str(tmp_path / "s.parquet"),
+                                 "--extent", "1,0,0,1"])  # fmt: skip
+    assert r.exit_code == 2
+    assert r.output.startswith("gridstats: error: expected") and "a.npz" not in r.output
+
+
+def test_cli_shuffles_use_the_smoothing_and_nan_mode_of_the_scores(tmp_path, arrays):
+    np.savez(tmp_path / "a.npz", **arrays)
+    out = tmp_path / "s.parquet"
+    r = CliRunner().invoke(app, ["score", str(tmp_path / "a.npz"), "--out", str(out), "--sigma", "2",
+                                 "--nan-mode", "zero", "--shuffles", "2", "--bins", "16"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    settings = json.loads(pq.read_table(out).schema.metadata[b"gridstats"])["shuffle"]["settings"]
+    assert settings["sigma"] == 2.0 and settings["nan_mode"] == "zero" and settings["bins"] == [16, 16]

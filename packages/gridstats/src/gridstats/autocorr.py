@@ -22,9 +22,59 @@ def batch_size(M):
     batches of 256, because the dozen temporaries of a batch then stay in cache.
     """
     return int(max(4, min(64, 150_000 // (M * M))))
+
+
 # An overlap whose variance is below this fraction of the map's variance counts as constant. The FFT sums
 # carry rounding errors ~1e-13 of the map's total power, so a smaller bound would turn noise into +-1.
 _VAR_TOL = 1e-8
+# In nan_mode="zero", a map with an overlap whose variance is below this fraction of the map's variance
+# is recomputed with direct sums of the raw values (as DeepMind's convolve2d does): there the FFT sums of
+# the centred map have too few significant digits to give DeepMind's numbers (they give +-1 on the
+# exponentially small tails of a place field, and so does an exact computation).
+_DIRECT_TOL = 1e-4
+
+
+def _direct_xcorr(a, b):
+    """sum_x a(x) b(x + s) for every shift s by direct sums (no FFT), for (B, ny, nx) batches.
+
+    For each row shift dy, G[x, x'] = sum_y a[y, x] b[y + dy, x'] is one batched matrix product; the
+    column shift dx = x' - x sums a diagonal of G (G is scattered so that each diagonal is a column, then
+    summed). Each value is then a plain sum over its overlap, as in ``scipy.signal.convolve2d``.
+    """
+    B, ny, nx = a.shape
+    x, xp = np.divmod(np.arange(nx * nx), nx)
+    col = xp - x + nx - 1
+    out = np.empty((B, 2 * ny - 1, 2 * nx - 1))
+    H = np.zeros((B, nx, 2 * nx - 1))
+    for dy in range(-(ny - 1), ny):
+        ya = slice(max(0, -dy), ny - max(0, dy))
+        yb = slice(max(0, dy), ny + min(0, dy))
+        G = np.matmul(a[:, ya].transpose(0, 2, 1), b[:, yb])
+        H[:, x, col] = G.reshape(B, nx * nx)
+        out[:, dy + ny - 1] = H.sum(axis=1)
+    return out
+
+
+def deepmind_sac(maps):
+    """DeepMind's ``calculate_sac`` (NaN read as 0) with direct sums, for a (B, ny, nx) batch.
+
+    The formula is DeepMind's, on the raw (uncentred) values: ``r = (Σab/n − ΣaΣb/n²) / (σ_a σ_b)``,
+    with ``σ² = Σa²/n − (Σa/n)²``; a shift where DeepMind's arithmetic gives NaN or ±inf is 0.
+    """
+    f = np.nan_to_num(np.asarray(maps, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    B, ny, nx = f.shape
+    ones = np.ones_like(f)
+    s = _direct_xcorr(np.concatenate([f, f, f * f]), np.concatenate([f, ones, ones]))
+    s12, s1, s11 = s[:B], s[B : 2 * B], s[2 * B :]
+    s2, s22 = _flip(s1), _flip(s11)  # sum 1(x) g(x + s) = sum g(y) 1(y - s)
+    d_y = np.arange(-(ny - 1), ny)
+    d_x = np.arange(-(nx - 1), nx)
+    n = ((ny - np.abs(d_y))[:, None] * (nx - np.abs(d_x))[None, :]).astype(np.float64)[None]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        sd1 = np.sqrt(s11 / n - (s1 / n) ** 2)
+        sd2 = np.sqrt(s22 / n - (s2 / n) ** 2)
+        r = (s12 / n - s1 * s2 / (n * n)) / (sd1 * sd2)
+    return np.where(np.isfinite(r), r, 0.0)
 
 
 def _fft(x, P, workers):
@@ -78,6 +128,7 @@ def _flip(x):
 def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
     """SACs of a (B, ny, nx) batch with validity mask ``valid``; see :func:`autocorrelograms`."""
     if nan_mode == "zero":
+        raw = maps
         maps = np.where(valid, maps, 0.0)
         valid = np.ones_like(valid)
     shared_mask = bool((valid == valid[:1]).all())
@@ -120,6 +171,9 @@ def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
     bar = n_t * n_t * _VAR_TOL
     bar[n_t < min_overlap] = np.inf
     bad = (va_t <= bar) | (vb_t <= bar)
+    if nan_mode == "zero":
+        tiny = n_t * n_t * _DIRECT_TOL
+        direct = (((va_t <= tiny) | (vb_t <= tiny)) & (n_t >= 2)).any(axis=(-2, -1)) & (sd > 0)
     den = va_t * vb_t
     with np.errstate(invalid="ignore", divide="ignore"):
         np.sqrt(den, out=den)
@@ -134,6 +188,8 @@ def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
     r[~(sd > 0)] = np.nan
     if nan_mode == "zero":
         r[np.isnan(r) & (sd > 0)[:, None, None]] = 0.0
+        if direct.any():
+            r[direct] = deepmind_sac(raw[direct])
     return r
 
 

@@ -95,7 +95,7 @@ def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, 
         sub = progress.add_task("shuffles", total=shuffles) if progress else None
         shuf = shuffle_thresholds(
             data["positions"], data["headings"], data["activations"], n_shuffles=shuffles, seed=seed,
-            bins=bins, extent=data["extent"], hd_bins=hd_bins,
+            bins=bins, extent=data["extent"], sigma=sigma, hd_bins=hd_bins, nan_mode=nan_mode,
             progress=(lambda i, n: progress.update(sub, completed=i)) if progress else None,
         )  # fmt: skip
     step(task, "scoring")

@@ -34,11 +34,11 @@ def nonnegative(maps):
     return maps - lo
 
 
-def field_labels(maps, *, threshold=0.3, min_area=0.005):
+def field_labels(maps, *, threshold=0.3, min_area=0.005, max_area=1.0):
     """Label the firing fields of each map.
 
     A field is a 4-connected group of visited bins whose rate is at least ``threshold`` times the map's
-    peak rate and which covers at least ``min_area`` of the map's bins.
+    peak rate and which covers at least ``min_area`` and at most ``max_area`` of the map's bins.
 
     Parameters
     ----------
@@ -49,6 +49,9 @@ def field_labels(maps, *, threshold=0.3, min_area=0.005):
     min_area : float, keyword-only
         Smallest field as a fraction of the ``ny * nx`` bins. Default 0.005 (5 bins at 32 x 32), small
         enough for the fields of fine grids; :func:`border_scores` uses Solstad's larger 0.02.
+    max_area : float, keyword-only
+        Largest field as a fraction of the ``ny * nx`` bins. Default 1 (no limit); :func:`border_scores`
+        uses 0.5.
 
     Returns
     -------
@@ -60,6 +63,8 @@ def field_labels(maps, *, threshold=0.3, min_area=0.005):
         raise GridstatsInputError(f"expected threshold in (0, 1), got {threshold!r}")
     if not 0 <= min_area < 1:
         raise GridstatsInputError(f"expected min_area in [0, 1) (fraction of the map), got {min_area!r}")
+    if not min_area < max_area <= 1:
+        raise GridstatsInputError(f"expected max_area in (min_area, 1] (fraction of the map), got {max_area!r}")
     r = nonnegative(check_maps(maps))
     lead, (ny, nx) = r.shape[:-2], r.shape[-2:]
     r = r.reshape(-1, ny, nx)
@@ -70,7 +75,7 @@ def field_labels(maps, *, threshold=0.3, min_area=0.005):
     structure[1] = _FOUR_CONNECTED  # no connection across units
     lab, n = ndimage.label(inside, structure=structure)
     area = np.bincount(lab.ravel(), minlength=n + 1)
-    big = area >= max(1.0, min_area * ny * nx)
+    big = (area >= max(1.0, min_area * ny * nx)) & (area <= max_area * ny * nx)
     big[0] = False
     unit = np.zeros(n + 1, dtype=np.int64)
     # Labels are numbered in raster order, so each label's first bin tells its unit.
@@ -88,7 +93,7 @@ def field_labels(maps, *, threshold=0.3, min_area=0.005):
     return labels.reshape(*lead, ny, nx), n_fields.reshape(lead)
 
 
-def border_scores(maps, *, threshold=0.3, min_area=0.02):
+def border_scores(maps, *, threshold=0.3, min_area=0.02, max_area=0.5):
     """Border score of each map (Solstad et al. 2008).
 
     Parameters
@@ -100,6 +105,11 @@ def border_scores(maps, *, threshold=0.3, min_area=0.02):
     min_area : float, keyword-only
         Smallest field, fraction of the map's bins. Default 0.02 (200 cm² of a 1 m² box, as in Solstad et
         al. 2008; 21 bins at 32 x 32).
+    max_area : float, keyword-only
+        Largest field, fraction of the map's bins. Default 0.5. Larger "fields" are ignored: an untuned
+        map whose values vary little (or a signed map, once shifted to a minimum of 0) is above 0.3 of
+        its peak almost everywhere, and one field covering the arena has C_M = 1 and d_m ~ 1/3, hence
+        b ~ 0.5, the border bar. Solstad's border fields cover a small part of the box.
 
     Returns
     -------
@@ -117,7 +127,7 @@ def border_scores(maps, *, threshold=0.3, min_area=0.02):
     r = nonnegative(check_maps(maps))
     lead, (ny, nx) = r.shape[:-2], r.shape[-2:]
     r = r.reshape(-1, ny, nx)
-    labels, n_fields = field_labels(r, threshold=threshold, min_area=min_area)
+    labels, n_fields = field_labels(r, threshold=threshold, min_area=min_area, max_area=max_area)
     U = r.shape[0]
     kmax = int(n_fields.max()) if U else 0
     visited = np.isfinite(r)

@@ -108,10 +108,14 @@ def _read_h5(path):
     with h5py.File(path, "r") as f:
         for key in ("activations", "positions", "headings", "extent"):
             if key in f:
+                if not isinstance(f[key], h5py.Dataset):
+                    raise GridstatsInputError(
+                        f"{path}: expected '{key}' to be a dataset, got a {type(f[key]).__name__}"
+                    )
                 out[key] = f[key][()]
             elif key == "extent" and "extent" in f.attrs:
                 out[key] = np.asarray(f.attrs["extent"])
-        if "config" in f:
+        if "config" in f and isinstance(f["config"], h5py.Dataset):
             out["config"] = f["config"][()]
         elif "config" in f.attrs:
             out["config"] = f.attrs["config"]
@@ -182,11 +186,15 @@ def read_activations(path, *, extent=None):
     readers = {".npz": _read_npz, ".npy": _read_npy, ".h5": _read_h5, ".hdf5": _read_h5, ".parquet": _read_parquet}
     if suffix not in readers:
         raise GridstatsInputError(f"expected a file ending in {', '.join(SUFFIXES)}, got {path.name!r}")
+    import zipfile
+
     try:
         raw = readers[suffix](path)
     except GridstatsInputError:
         raise
-    except (OSError, ValueError, KeyError) as exc:
+    # A damaged or foreign file surfaces as any of these, depending on the format and where it breaks
+    # (a truncated .npz is a BadZipFile, an odd HDF5 object a TypeError): all are bad input, not bugs.
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
         raise GridstatsInputError(f"{path}: could not read it as {suffix} ({exc})") from None
     for key in ("activations", "positions"):
         if key not in raw:
@@ -198,6 +206,10 @@ def read_activations(path, *, extent=None):
         raise GridstatsInputError(f"{path}: expected numeric activations and positions, got {act.dtype}, {pos.dtype}")
     if act.ndim not in (2, 3):
         raise GridstatsInputError(f"{path}: expected 'activations' of shape (T, U) or (N, steps, U), got {act.shape}")
+    if act.size == 0:
+        raise GridstatsInputError(
+            f"{path}: expected 'activations' with at least one sample and one unit, got shape {act.shape}"
+        )
     lead = act.shape[:-1]
     if pos.shape != lead + (2,):
         raise GridstatsInputError(
@@ -216,14 +228,15 @@ def read_activations(path, *, extent=None):
     for key, arr in (("positions", pos), ("headings", hd)):
         if arr is not None and arr.dtype.kind == "f" and arr.size and not np.isfinite(arr).all():
             warn(f"{path}: '{key}' holds {int((~np.isfinite(arr)).sum())} non-finite values")
-    ext = extent
-    if ext is None and raw.get("extent") is not None:
-        ext = np.asarray(raw["extent"], dtype=np.float64)
-    if ext is not None:
+    if extent is not None:
+        ext = check_extent(extent)  # the caller's extent: its error is not about the file
+    elif raw.get("extent") is not None:
         try:
-            ext = check_extent(ext)
-        except GridstatsInputError as exc:
-            raise GridstatsInputError(f"{path}: {exc}") from None
+            ext = check_extent(np.asarray(raw["extent"], dtype=np.float64))
+        except (GridstatsInputError, ValueError, TypeError) as exc:
+            raise GridstatsInputError(f"{path}: 'extent': {exc}") from None
+    else:
+        ext = None
     return {
         "activations": act.reshape(-1, act.shape[-1]),
         "positions": pos.reshape(-1, 2),

@@ -12,7 +12,7 @@ from .fields import border_scores
 from .gridness import grid_scores
 from .headdirection import hd_scores
 from .information import spatial_information
-from .ratemaps import _bin_index, _split_samples, binned_sums, default_extent
+from .ratemaps import _bin_index, _split_samples, binned_sums, default_extent, maps_from_sums
 
 __all__ = ["shuffle_thresholds", "null_thresholds", "NULL_SCORES"]
 
@@ -41,7 +41,11 @@ def shuffle_thresholds(
     seed: int = 0,
     bins=32,
     extent=None,
+    sigma: float = 0.0,
+    min_occupancy: int = 1,
     hd_bins: int = 36,
+    nan_mode: str = "exclude",
+    min_max: bool = False,
     percentiles=(95, 99),
     progress: Callable[[int, int], None] | None = None,
 ):
@@ -63,8 +67,10 @@ def shuffle_thresholds(
         Smallest lag; default 5 % of the samples.
     seed : int, keyword-only
         Seed of the ``numpy.random.Generator`` drawing the lags; returned with them. Default 0.
-    bins, extent, hd_bins : keyword-only
-        Binning, as for :func:`gridstats.score`.
+    bins, extent, sigma, min_occupancy, hd_bins, nan_mode, min_max : keyword-only
+        Rate maps and gridness exactly as for :func:`gridstats.score`, which must be given the same
+        values (it checks the ``settings`` recorded here): a null built from unsmoothed maps would
+        judge smoothed scores against the wrong bar.
     percentiles : sequence of floats, keyword-only
         Default (95, 99).
     progress : callable(done, total), optional, keyword-only
@@ -74,13 +80,16 @@ def shuffle_thresholds(
     -------
     thresholds : dict
         ``per_unit[score][p]`` (U,) and ``population[score][p]`` (float) for each score in
-        ``NULL_SCORES``, with ``seed``, ``n_shuffles``, ``min_shift`` and the ``shifts`` used.
+        ``NULL_SCORES``, with ``seed``, ``n_shuffles``, ``min_shift``, the ``shifts`` used and the
+        ``settings`` (bins, extent, sigma, min_occupancy, hd_bins, nan_mode, min_max) of the null maps.
     """
     pos, act, _ = _split_samples(positions, activations)
     T = pos.shape[0]
     if int(n_shuffles) < 1:
         raise GridstatsInputError(f"expected n_shuffles >= 1, got {n_shuffles!r}")
     min_shift = max(1, T // 20) if min_shift is None else int(min_shift)
+    if T < 2:
+        raise GridstatsInputError(f"expected at least 2 samples to shuffle, got {T}")
     if not 1 <= min_shift <= T // 2:
         raise GridstatsInputError(f"expected 1 <= min_shift <= {T // 2} samples (half the recording), got {min_shift}")
     if seed is None:
@@ -89,15 +98,23 @@ def shuffle_thresholds(
     shifts = rng.integers(min_shift, T - min_shift + 1, size=int(n_shuffles))
     ny, nx = check_bins(bins)
     ext = default_extent(pos) if extent is None else check_extent(extent)
+    if nan_mode not in ("exclude", "zero"):
+        raise GridstatsInputError(f"expected nan_mode 'exclude' or 'zero', got {nan_mode!r}")
+    if int(min_occupancy) < 1:
+        raise GridstatsInputError(f"expected min_occupancy >= 1 sample, got {min_occupancy!r}")
+    settings = {"bins": [ny, nx], "extent": [list(ext[0]), list(ext[1])], "sigma": float(sigma),
+                "min_occupancy": int(min_occupancy), "hd_bins": int(hd_bins), "nan_mode": nan_mode,
+                "min_max": bool(min_max)}  # fmt: skip
+    maps_kw = {"sigma": float(sigma), "min_occupancy": int(min_occupancy), "nan_mode": nan_mode,
+               "min_max": bool(min_max)}  # fmt: skip
     index = _bin_index(pos, ext, ny, nx)
-    occupancy = np.bincount(index[index >= 0], minlength=ny * nx).reshape(ny, nx)
     hd = None if headings is None else np.asarray(headings, dtype=np.float64).reshape(-1)
     null = {k: np.full((int(n_shuffles), act.shape[1]), np.nan) for k in NULL_SCORES}
     with warnings.catch_warnings():
         # Degenerate maps warn once when the real data are scored, not once per shuffle.
         warnings.simplefilter("ignore", GridstatsWarning)
         for i, s in enumerate(shifts):
-            _one_shuffle(i, int(s), index, act, ny, nx, ext, occupancy, hd, hd_bins, null)
+            _one_shuffle(i, int(s), index, act, ny, nx, ext, hd, hd_bins, null, maps_kw)
             if progress is not None:
                 progress(i + 1, int(n_shuffles))
     return {
@@ -105,22 +122,23 @@ def shuffle_thresholds(
         "n_shuffles": int(n_shuffles),
         "min_shift": min_shift,
         "shifts": shifts,
+        "settings": settings,
         "per_unit": {k: _percentiles(v, percentiles, axis=0) for k, v in null.items()},
         "population": {k: {p: float(t) for p, t in _percentiles(v, percentiles).items()} for k, v in null.items()},
     }
 
 
-def _one_shuffle(i, s, index, act, ny, nx, ext, occupancy, hd, hd_bins, null):
+def _one_shuffle(i, s, index, act, ny, nx, ext, hd, hd_bins, null, kw):
     """Scores of shuffle ``i`` (lag ``s`` samples) into row ``i`` of each array in ``null``."""
     # Pair activation t with position t + s: roll the bin index rather than copy the activations.
     sums, counts = binned_sums(np.roll(index, -s), act, ny * nx)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        maps = (sums / counts).reshape(-1, ny, nx)
-    g = grid_scores(maps, extent=ext)
+    # The same map builder and options as score(), so the null matches the scores it judges.
+    maps, occ = maps_from_sums(sums, counts, (ny, nx), min_occupancy=kw["min_occupancy"], sigma=kw["sigma"])
+    g = grid_scores(maps, extent=ext, nan_mode=kw["nan_mode"], min_max=kw["min_max"])
     null["score_60"][i] = g["score_60"]
     null["score_90"][i] = g["score_90"]
     null["border"][i] = border_scores(maps)["border"]
-    null["spatial_info"][i] = spatial_information(maps, occupancy)
+    null["spatial_info"][i] = spatial_information(maps, occ)
     if hd is not None:
         null["mvl"][i] = hd_scores(np.roll(hd, -s), act, bins=hd_bins, rayleigh=False)["mvl"]
 

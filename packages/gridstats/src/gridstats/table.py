@@ -129,6 +129,24 @@ def classify(scores, *, n_side, thresholds=None, null=None, shuffle=None):
             "grid_threshold": gbar, "border_threshold": bbar, "hd_threshold": hbar}  # fmt: skip
 
 
+def _check_shuffle_settings(shuffle, own):
+    """Refuse shuffle thresholds whose null maps were built differently from the maps being scored."""
+    theirs = shuffle.get("settings")
+    if theirs is None:
+        raise GridstatsInputError("expected shuffle thresholds from gridstats.shuffle_thresholds (with their "
+                                  "'settings'), got a dict without them")  # fmt: skip
+    diff = []
+    for k, v in own.items():
+        t = theirs.get(k)
+        same = np.allclose(np.asarray(t, dtype=np.float64), np.asarray(v, dtype=np.float64), rtol=1e-12, atol=0) \
+            if k in ("extent", "sigma") and t is not None else t == v
+        if not same:
+            diff.append(f"{k} {t!r} (shuffles) vs {v!r}")
+    if diff:
+        raise GridstatsInputError("expected shuffle thresholds computed with the settings of the scores, got "
+                                  + "; ".join(diff) + "; pass the same options to shuffle_thresholds")
+
+
 def _versions():
     out = {}
     for pkg in ("gridstats", "numpy", "scipy", "pyarrow"):
@@ -161,6 +179,7 @@ def score(
     bins=32,
     extent=None,
     sigma: float = 0.0,
+    min_occupancy: int = 1,
     hd_bins: int = 36,
     nan_mode: str = "exclude",
     min_max: bool = False,
@@ -178,9 +197,9 @@ def score(
         Without headings the head-direction columns are NaN.
     activations : (..., U) float array
         Leading shape ``(T,)`` or ``(N, steps)``, as ``positions``.
-    bins, extent, sigma : keyword-only
-        Rate-map binning and smoothing (see :func:`gridstats.ratemaps`); the extent defaults to the
-        positions' min and max.
+    bins, extent, sigma, min_occupancy : keyword-only
+        Rate-map binning, smoothing and least samples per visited bin (see :func:`gridstats.ratemaps`);
+        the extent defaults to the positions' min and max.
     hd_bins : int, keyword-only
         Direction bins (see :func:`gridstats.hd_scores`). Default 36.
     nan_mode, min_max : keyword-only
@@ -189,7 +208,8 @@ def score(
         Classification thresholds; default ``Thresholds()``.
     null, shuffle : dict, optional, keyword-only
         Null thresholds (:func:`gridstats.null_thresholds`, :func:`gridstats.shuffle_thresholds`) that the
-        scores must also exceed.
+        scores must also exceed. Shuffles must have been computed with the same bins, extent, sigma,
+        min_occupancy, hd_bins, nan_mode and min_max (checked; a mismatch is an error).
     source : dict, optional, keyword-only
         Anything to record about the input (file name, its config), stored in the metadata.
 
@@ -222,7 +242,14 @@ def score(
     if dropped:
         warn(f"positions: {dropped} samples outside the extent {ext} or non-finite were dropped")
     results, sumsq = accumulate(act, binnings, sumsq_of=1 if headings is not None else None)
-    maps, occupancy = maps_from_sums(*results[0], (ny, nx), sigma=sigma, act=act)
+    if int(min_occupancy) < 1:
+        raise GridstatsInputError(f"expected min_occupancy >= 1 sample, got {min_occupancy!r}")
+    if shuffle is not None:
+        _check_shuffle_settings(shuffle, {"bins": [ny, nx], "extent": [list(ext[0]), list(ext[1])],
+                                          "sigma": float(sigma), "min_occupancy": int(min_occupancy),
+                                          "hd_bins": int(hd_bins), "nan_mode": nan_mode,
+                                          "min_max": bool(min_max)})  # fmt: skip
+    maps, occupancy = maps_from_sums(*results[0], (ny, nx), sigma=sigma, min_occupancy=min_occupancy, act=act)
     U = maps.shape[0]
     g = grid_scores(maps, extent=ext, nan_mode=nan_mode, min_max=min_max)
     cols = {"unit": np.arange(U, dtype=np.int64)}
@@ -248,11 +275,12 @@ def score(
             for p, v in per.items():
                 cols[f"{name}_p{p}"] = np.asarray(v, dtype=np.float64)
     meta = {
-        "config": {"bins": [ny, nx], "extent": [list(ext[0]), list(ext[1])], "sigma": sigma, "hd_bins": hd_bins,
+        "config": {"bins": [ny, nx], "extent": [list(ext[0]), list(ext[1])], "sigma": sigma, "min_occupancy": int(min_occupancy), "hd_bins": hd_bins,
                    "nan_mode": nan_mode, "min_max": min_max, "n_samples": int(pos.shape[0]), "n_units": U},
         "thresholds": dataclasses.asdict(t),
         "null": null,
-        "shuffle": None if shuffle is None else {k: shuffle[k] for k in ("seed", "n_shuffles", "min_shift", "shifts")},
+        "shuffle": None if shuffle is None else {k: shuffle.get(k) for k in ("seed", "n_shuffles", "min_shift", "shifts",
+                                                                       "settings")},
         "source": source,
         "versions": _versions(),
     }  # fmt: skip
