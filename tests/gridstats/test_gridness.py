@@ -207,3 +207,27 @@ def test_row_median_helper_matches_numpy(rng):
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows
         ref = np.nanmedian(x, axis=1)
     np.testing.assert_allclose(_row_nanmedian(x), ref, equal_nan=True)
+
+
+def test_rectangular_arena_gives_metric_orientation_and_spacing_with_a_warning():
+    # A hexagonal grid (0.3 m, 20 degrees) in a 2 m x 1 m arena on 32 x 32 bins: bins are 6.25 x 3.125 cm.
+    n, (Lx, Ly), lam, theta = 32, (2.0, 1.0), 0.3, 20.0
+    X, Y = np.meshgrid((np.arange(n) + 0.5) * Lx / n, (np.arange(n) + 0.5) * Ly / n)
+    k = 4 * np.pi / (np.sqrt(3) * lam)
+    m = sum(np.cos(k * (np.cos(np.radians(theta + 30 + 60 * j)) * X + np.sin(np.radians(theta + 30 + 60 * j)) * Y))
+            for j in range(3))  # fmt: skip
+    with pytest.warns(gs.GridstatsWarning, match="not square"):
+        g = gs.grid_scores(m, extent=((0, Lx), (0, Ly)))
+    assert abs((g["orientation"] - theta + 30) % 60 - 30) <= 2.0  # was 35.9 degrees, in bin units
+    assert abs(g["spacing"] - lam) <= Ly / n
+    assert g["n_peaks"] == 6
+
+
+def test_score_with_non_square_bins_gives_nan_gridness_and_other_scores(synth, rng):
+    pos, hd = synth.random_walk(20_000, rng)
+    wall = np.exp(-(pos[:, 0] + 3.2) / 0.5)[:, None] + 0.05 * rng.standard_normal((20_000, 1))
+    with pytest.warns(gs.GridstatsWarning, match="16 x 24 bins are not square") as rec:
+        t = gs.score(pos, hd, wall, bins=(16, 24), extent=synth.EXTENT)
+    assert sum("not square" in str(w.message) for w in rec) == 1
+    assert np.isnan(np.asarray(t["score_60"])).all() and np.isnan(np.asarray(t["orientation"])).all()
+    assert np.asarray(t["border"])[0] > 0.5 and t["class"].to_pylist() == ["border"]

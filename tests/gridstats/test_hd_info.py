@@ -10,9 +10,14 @@ def test_von_mises_tuning_recovers_i1_over_i0(rng):
     kappa = np.array([0.5, 1.0, 2.0, 4.0, 8.0])
     mu = np.array([0.3, 1.0, 2.0, 4.0, 5.5])
     h = gs.hd_scores(th, np.exp(kappa * np.cos(th[:, None] - mu)))
-    np.testing.assert_allclose(h["mvl"], i1(kappa) / i0(kappa), atol=2e-3)
+    # Random headings: the sampling error is ~3e-5 here; the docs promise ~1e-4.
+    np.testing.assert_allclose(h["mvl"], i1(kappa) / i0(kappa), atol=1e-4, rtol=0)
     err = (h["preferred"] - np.degrees(mu) + 180) % 360 - 180
     assert np.abs(err).max() < 1.0
+    # Evenly covered headings: the binning correction is exact for the first Fourier coefficient.
+    even = (np.arange(360_000) + 0.5) * 2 * np.pi / 360_000
+    h = gs.hd_scores(even, np.exp(kappa * np.cos(even[:, None] - mu)), rayleigh=False)
+    np.testing.assert_allclose(h["mvl"], i1(kappa) / i0(kappa), atol=1e-9, rtol=0)
 
 
 def test_binning_correction_matters_for_coarse_bins(rng):

@@ -178,10 +178,13 @@ def grid_scores(
     sac : (..., 2n - 1, 2n - 1) float array, optional, keyword-only
         Their autocorrelograms, if already computed (see :func:`gridstats.autocorrelograms`).
     extent : ((xmin, xmax), (ymin, ymax)) metres, optional, keyword-only
-        Arena of the maps; needed for ``spacing`` in metres.
+        Arena of the maps; needed for ``spacing`` in metres. With it, peaks, spacing and orientation
+        are measured in metres; if it makes the bins non-square, one warning says that the gridness
+        scores (rotations on the bin grid) are distorted.
     nan_mode : {"exclude", "zero"}, keyword-only
         How the SAC treats unvisited bins (see :func:`gridstats.autocorrelograms`). ``"zero"`` with the
-        defaults below reproduces DeepMind's ``GridScorer.get_scores``.
+        defaults below reproduces DeepMind's ``GridScorer.get_scores`` (tested to 1e-9 against a
+        transcription of it, noise-free place fields included).
     min_max : bool, keyword-only
         Use the Sargolini et al. 2006 / BNT formula ``min(r60, r120) - max(r30, r90, r150)`` (and
         ``r90 - max(r45, r135)``) instead of the means. Default False.
@@ -226,6 +229,11 @@ def grid_scores(
     geom = _geometry(n, inner_radius, outer)
     radii = np.asarray(outer)
     bw, bh = _bin_size(extent, (n, n))
+    if np.isfinite(bw) and abs(bw / bh - 1) > 1e-6:
+        # The rotations turn the SAC on its grid of bins, which is a true rotation only for square bins.
+        warn(f"bins are {bw:.4g} m x {bh:.4g} m (x, y), not square: score_60 and score_90 rotate the SAC in "
+             "bin units and are distorted; spacing and orientation are in metres; use bins that match the "
+             "arena's aspect for gridness")  # fmt: skip
     names = ("score_60", "score_90", "mask_60", "mask_90") + _PEAK_NAMES
     res = {k: np.empty(flat.shape[0]) for k in names}
     step = batch_size(M)

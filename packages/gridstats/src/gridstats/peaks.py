@@ -86,7 +86,10 @@ def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
     ang = np.full((B, 6), np.inf)
     db[u, k[keep]] = np.hypot(py, px)
     dm[u, k[keep]] = np.hypot(py * bh, px * bw)
-    ang[u, k[keep]] = np.degrees(np.arctan2(py, px)) % 360.0
+    # Angles in metres when the bin size is known: with non-square bins an angle in bin units is wrong
+    # (with square bins the two are the same).
+    sy, sx = (1.0, 1.0) if np.isnan(bw) else (bh, bw)
+    ang[u, k[keep]] = np.degrees(np.arctan2(py * sy, px * sx)) % 360.0
     val = np.full((B, 6), np.nan)
     val[unit[keep], k[keep]] = sac.reshape(B, -1)[unit[keep], where[keep]]
     found = np.isfinite(db)
@@ -103,8 +106,10 @@ def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
         med[enough] = _row_nanmedian(db[enough])
         if not np.isnan(bw):
             spacing[enough] = _row_nanmedian(dm[enough])
+    # Peaks at a common distance: in metres when known (non-square bins stretch distances in bins).
+    dist, mid = (db, med) if np.isnan(bw) else (dm, spacing)
     with np.errstate(invalid="ignore"):
-        n_peaks = (np.abs(db - med[:, None]) <= tolerance * med[:, None]).sum(axis=1)
+        n_peaks = (np.abs(dist - mid[:, None]) <= tolerance * mid[:, None]).sum(axis=1)
     orientation = np.where(enough, ang.min(axis=1), np.nan)
     return spacing, med, orientation, n_peaks.astype(np.float64), peak_gap, peak_min
 
@@ -140,7 +145,9 @@ def sac_peaks(sac, *, extent=None, n_bins=None, min_distance=2.0, threshold=0.0,
     Notes
     -----
     Peak positions are refined to a fraction of a bin with a parabola through the three values along
-    each axis, which brings the orientation of fine grids to within ~2 degrees.
+    each axis, which brings the orientation of fine grids to within ~2 degrees. With ``extent``, peaks
+    are ranked, angles measured and ``n_peaks`` counted in metres, so non-square bins (a rectangular
+    arena on square-count bins) give the true orientation.
     """
     s = check_maps(sac, name="sac")
     M = s.shape[-1]

@@ -199,7 +199,9 @@ def score(
         Leading shape ``(T,)`` or ``(N, steps)``, as ``positions``.
     bins, extent, sigma, min_occupancy : keyword-only
         Rate-map binning, smoothing and least samples per visited bin (see :func:`gridstats.ratemaps`);
-        the extent defaults to the positions' min and max.
+        the extent defaults to the positions' min and max. Non-square maps (``bins=(ny, nx)``, ny != nx) get NaN
+        gridness, spacing and orientation (one warning); square bin counts over a rectangular extent
+        warn that gridness is distorted (see :func:`gridstats.grid_scores`).
     hd_bins : int, keyword-only
         Direction bins (see :func:`gridstats.hd_scores`). Default 36.
     nan_mode, min_max : keyword-only
@@ -251,7 +253,15 @@ def score(
                                           "min_max": bool(min_max)})  # fmt: skip
     maps, occupancy = maps_from_sums(*results[0], (ny, nx), sigma=sigma, min_occupancy=min_occupancy, act=act)
     U = maps.shape[0]
-    g = grid_scores(maps, extent=ext, nan_mode=nan_mode, min_max=min_max)
+    if ny == nx:
+        g = grid_scores(maps, extent=ext, nan_mode=nan_mode, min_max=min_max)
+    else:
+        # Gridness needs square maps (the annuli are discs of the SAC): NaN rather than an error, so the
+        # other scores of a rectangular binning are still reported.
+        warn(f"rate maps of {ny} x {nx} bins are not square: gridness, spacing and orientation are NaN")
+        g = {k: np.full(U, np.nan) for k in ("score_60", "score_90", "mask_60", "mask_90", "spacing",
+                                             "spacing_bins", "orientation", "peak_gap", "peak_min")}  # fmt: skip
+        g["n_peaks"] = np.zeros(U)
     cols = {"unit": np.arange(U, dtype=np.int64)}
     cols.update(g)
     cols["n_peaks"] = g["n_peaks"].astype(np.int64)
