@@ -229,3 +229,17 @@ def test_cli_shuffles_use_the_smoothing_and_nan_mode_of_the_scores(tmp_path, arr
     assert r.exit_code == 0, r.output
     settings = json.loads(pq.read_table(out).schema.metadata[b"gridstats"])["shuffle"]["settings"]
     assert settings["sigma"] == 2.0 and settings["nan_mode"] == "zero" and settings["bins"] == [16, 16]
+
+
+def test_plot_with_nothing_to_plot_says_so(tmp_path, arrays):
+    n = arrays["activations"].shape
+    np.savez(tmp_path / "nan.npz", activations=np.full(n, np.nan), positions=arrays["positions"])
+    r = CliRunner().invoke(app, ["plot", str(tmp_path / "nan.npz"), "--out", str(tmp_path / "figs")])
+    errors = [ln for ln in r.output.splitlines() if ln.startswith("gridstats: error:")]
+    assert r.exit_code == 2 and len(errors) == 1 and "nothing to plot" in errors[0]
+    assert not list((tmp_path / "figs").glob("*.png"))
+
+
+def test_shuffles_of_a_single_sample_are_refused_clearly():
+    with pytest.raises(gs.GridstatsInputError, match="at least 2 samples to shuffle, got 1"):
+        gs.shuffle_thresholds(np.zeros((1, 2)), None, np.ones((1, 3)), n_shuffles=2, bins=4)

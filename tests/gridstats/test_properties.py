@@ -32,7 +32,10 @@ def test_sac_shape_symmetry_and_affine_invariance(m, scale, offset, seed):
     assert sac.shape == m.shape[:-2] + (2 * n - 1, 2 * n - 1)
     np.testing.assert_allclose(sac, sac[..., ::-1, ::-1], atol=1e-9)
     assert np.all(np.abs(sac[np.isfinite(sac)]) <= 1.0)
-    np.testing.assert_allclose(gs.autocorrelograms(scale * m + offset), sac, atol=1e-7)
+    # Not 1e-9: on a nearly constant map with one outlier, the overlaps of a few bins that miss the
+    # outlier have a variance ~1e-4 of the map's, and the FFT sums leave ~5e-7 of rounding there
+    # (measured; smooth maps match a direct double loop to 1e-9 in test_autocorr).
+    np.testing.assert_allclose(gs.autocorrelograms(scale * m + offset), sac, atol=2e-6)
 
 
 @settings(max_examples=15, deadline=None)

@@ -177,7 +177,11 @@ def plot_cmd(
         out.mkdir(parents=True, exist_ok=True)
         with _progress() as p:
             data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, progress=p)
-        figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins)
+        figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins,
+                            nan_mode=nan_mode)  # fmt: skip
+        if not figs:
+            raise _CliError("nothing to plot: no unit has a finite gridness, border score or head-direction "
+                            "tuning (are the activations all NaN or constant?)")  # fmt: skip
         for paths in figs.values():
             print("wrote " + ", ".join(str(x) for x in paths))
 
@@ -209,7 +213,8 @@ def report_cmd(
             data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, null=null,
                                           shuffles=shuffles, seed=seed, progress=p)  # fmt: skip
         write_table(table, out / "scores.parquet")
-        figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins)
+        figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins,
+                            nan_mode=nan_mode)  # fmt: skip
         print(f"wrote {write_report(data, table, figs, out)}")
 
     _guard(body)

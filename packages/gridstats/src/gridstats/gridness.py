@@ -229,7 +229,9 @@ def grid_scores(
     geom = _geometry(n, inner_radius, outer)
     radii = np.asarray(outer)
     bw, bh = _bin_size(extent, (n, n))
-    if np.isfinite(bw) and abs(bw / bh - 1) > 1e-6:
+    # 1 % of aspect turns angles by at most ~0.3 degrees: below that (e.g. an extent taken from the
+    # positions' min and max) a warning would be noise.
+    if np.isfinite(bw) and abs(bw / bh - 1) > 0.01:
         # The rotations turn the SAC on its grid of bins, which is a true rotation only for square bins.
         warn(f"bins are {bw:.4g} m x {bh:.4g} m (x, y), not square: score_60 and score_90 rotate the SAC in "
              "bin units and are distorted; spacing and orientation are in metres; use bins that match the "

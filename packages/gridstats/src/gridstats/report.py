@@ -5,11 +5,13 @@ from __future__ import annotations
 import base64
 import html
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from . import plots
+from ._validation import GridstatsWarning
 from .autocorr import autocorrelograms
 from .headdirection import hd_scores
 from .io import write_bytes
@@ -32,7 +34,7 @@ def _top(values, k, members=None):
     return order[: min(k, int(np.isfinite(v).sum()))]
 
 
-def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36):
+def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36, nan_mode="exclude"):
     """Write the figures for a scored activations file.
 
     Parameters
@@ -45,8 +47,8 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
         Units per figure. Default 16.
     out_dir : path, keyword-only
         Existing directory; figures are ``<name>.png`` and ``<name>.pdf``.
-    bins, sigma, hd_bins : keyword-only
-        As used for the table.
+    bins, sigma, hd_bins, nan_mode : keyword-only
+        As used for the table (``nan_mode``: how the SAC figure treats unvisited bins).
 
     Returns
     -------
@@ -54,9 +56,16 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
         Figure name -> list of written paths: ``grid_ratemaps`` and ``grid_sacs`` (top units by 60-degree
         gridness, the paper's Figures 10 and 11), ``border_ratemaps`` (top by border score) and
         ``hd_polar`` (top by resultant length, when headings are present). Units of the figure's class
-        come first, best first; the rest of the panels go to the best of the other units.
+        come first, best first; the rest of the panels go to the best of the other units. Empty when no
+        unit has a finite score to rank by (all-NaN or constant input).
     """
-    out_dir = Path(out_dir)
+    with warnings.catch_warnings():
+        # The maps are rebuilt from data that scoring has already warned about: say it once, not twice.
+        warnings.simplefilter("ignore", GridstatsWarning)
+        return _make_figures(data, table, top, Path(out_dir), bins, sigma, hd_bins, nan_mode)
+
+
+def _make_figures(data, table, top, out_dir, bins, sigma, hd_bins, nan_mode):
     ext = data["extent"]
     col = {k: np.asarray(table[k]) for k in table.column_names if k != "class"}
     cls = table["class"].to_pylist()
@@ -68,7 +77,7 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
                   for u in idx]  # fmt: skip
         fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by 60° gridness")
         out["grid_ratemaps"] = plots.save_figure(fig, out_dir / "grid_ratemaps")
-        fig = plots.sac_grid(autocorrelograms(maps), titles, suptitle="Autocorrelograms, top units by 60° gridness")
+        fig = plots.sac_grid(autocorrelograms(maps, nan_mode=nan_mode), titles, suptitle="Autocorrelograms, top units by 60° gridness")
         out["grid_sacs"] = plots.save_figure(fig, out_dir / "grid_sacs")
     idx = _top(col["border"], top, col["is_border"])
     if idx.size:
