@@ -36,6 +36,10 @@ def val_errors(run: Path) -> dict[int, float]:
 
 
 def main() -> None:
+    if len(sys.argv) != 2:
+        # `make bench` runs every script without arguments: this one needs a trained run, so it only explains.
+        print("usage: python bench/slgcm_gridness_curve.py RUN_DIR (a slgcm-train run with snapshots/)")
+        return
     run = Path(sys.argv[1])
     side = None
     errs = val_errors(run)

@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 import torch
-from scipy import stats
 
 from slgcm.ensembles import HeadDirectionCells, PlaceCells
 from slgcm.errors import ConfigError
@@ -21,9 +20,10 @@ def test_place_centres_uniform_in_extent_and_seeded():
     assert torch.equal(a.centres, b.centres)
     assert not torch.equal(a.centres, c.centres)
     assert x.min() >= -3.2 and x.max() <= 3.2 and y.min() >= -1.0 and y.max() <= 2.0
-    # Uniformity: a KS test against U(xmin, xmax) at a lenient level.
-    assert stats.kstest(x, stats.uniform(-3.2, 6.4).cdf).pvalue > 1e-3
-    assert stats.kstest(y, stats.uniform(-1.0, 3.0).cdf).pvalue > 1e-3
+    # Uniformity: 10 equal bins per axis hold 200 ± 4·sqrt(200·0.9) centres each.
+    for v, lo, hi in ((x, -3.2, 3.2), (y, -1.0, 2.0)):
+        counts = np.histogram(v, bins=10, range=(lo, hi))[0]
+        assert np.all(np.abs(counts - 200) < 4 * np.sqrt(200 * 0.9)), counts
 
 
 def test_place_softmax_targets_equal_eq1():
@@ -75,8 +75,8 @@ def test_hd_targets_equal_eq2_von_mises_posterior():
     assert mu.min() >= -math.pi and mu.max() < math.pi
     theta = np.random.default_rng(3).uniform(-math.pi, math.pi, size=(4, 9))
     got = hd.code(torch.as_tensor(theta, dtype=torch.float32)).numpy()
-    # Independent: the von Mises densities from SciPy, normalised over the cells.
-    dens = stats.vonmises.pdf(theta[..., None], 20.0, loc=mu)
+    # Independent: the von Mises densities exp(κ cos(θ − μ)) / (2π I0(κ)), normalised over the cells.
+    dens = np.exp(20.0 * np.cos(theta[..., None] - mu)) / (2 * np.pi * np.i0(20.0))
     np.testing.assert_allclose(got, dens / dens.sum(-1, keepdims=True), atol=1e-5)
 
 

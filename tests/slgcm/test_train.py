@@ -72,13 +72,19 @@ def test_two_point_multirun_sweep(dataset_parquet, tmp_path):
     assert a[0] == b[0] and a[9] != b[9]
 
 
-def test_bad_input_gives_one_line_and_nonzero_exit(tmp_path):
-    p = _run(["experiment=smoke", f"data.root={tmp_path / 'missing'}", f"hydra.run.dir={tmp_path / 'r'}"],
-             cwd=tmp_path)
+@pytest.mark.parametrize("case", ["missing_data", "no_gpu"])
+def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, tmp_path, case):
+    if case == "no_gpu" and torch.cuda.is_available():
+        pytest.skip("a GPU is present")
+    args, msg = {
+        "missing_data": ([f"data.root={tmp_path / 'missing'}"], "expected a dataset directory"),
+        "no_gpu": ([f"data.root={dataset_parquet}", "trainer.accelerator=gpu"], "No supported gpu backend"),
+    }[case]
+    p = _run(["experiment=smoke", *args, f"hydra.run.dir={tmp_path / 'r'}"], cwd=tmp_path)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     lines = [x for x in p.stderr.splitlines() if x.startswith("slgcm-train: error:")]
-    assert len(lines) == 1 and "expected a dataset directory" in lines[0]
+    assert len(lines) == 1 and msg in lines[0]
 
 
 def test_same_seed_same_first_100_losses(compose_cfg, dataset_parquet, tmp_path):

@@ -91,7 +91,13 @@ def _task(cfg: DictConfig) -> float | None:
     try:
         return train(cfg)
     except Exception as exc:
+        from hydra.errors import InstantiationException
+
         cause = _slgcm_cause(exc)
+        if cause is None and isinstance(exc, InstantiationException):
+            # e.g. trainer.accelerator=gpu on a machine without one: the message is the useful part.
+            root = exc.__cause__ or exc
+            cause = f"could not build the run from the config: {type(root).__name__}: {root}"
         if cause is None:
             raise
         print(f"slgcm-train: error: {cause}", file=sys.stderr)
