@@ -202,9 +202,11 @@ def autocorrelograms(ratemaps, *, nan_mode: str = "exclude", min_overlap: int = 
         Maps with NaN at unvisited bins; leading axes (units, ...) are kept.
     nan_mode : {"exclude", "zero"}, keyword-only
         ``"exclude"`` (default): unvisited bins are left out of every overlap, so each value is the
-        Pearson correlation over the pairs of bins that are both visited. ``"zero"``: NaN bins are read
-        as visited bins of value 0 and undefined shifts are set to 0, which is what DeepMind's
-        ``scores.py`` (Banino et al. 2018) computes.
+        Pearson correlation over the pairs of bins that are both visited. ``"zero"``: DeepMind's
+        ``calculate_sac`` (``scores.py``, Banino et al. 2018): NaN bins are read as visited bins of value 0
+        and undefined shifts are 0; maps with an ill-conditioned overlap (variance below 1e-4 of the map's,
+        e.g. the tails of a noise-free place field) are recomputed with direct sums as DeepMind does, so
+        the result matches it to ~1e-9 there too.
     min_overlap : int, bins, keyword-only
         Shifts with fewer overlapping visited bin pairs are undefined. Default 2, the least a
         correlation needs.
@@ -222,8 +224,11 @@ def autocorrelograms(ratemaps, *, nan_mode: str = "exclude", min_overlap: int = 
     For a shift s with overlap O(s) of n visited pairs,
     ``r(s) = (n Σ ab − Σ a Σ b) / sqrt((n Σ a² − (Σ a)²)(n Σ b² − (Σ b)²))`` with ``a = f(x)``,
     ``b = f(x + s)``, ``x ∈ O(s)``. The six sums are computed for all shifts by FFT cross-correlation of
-    the map, its square and its mask; an overlap whose variance is below 1e-8 of the map's variance
-    counts as constant.
+    the map, its square and its mask. With ``"exclude"``, an overlap whose variance is below 1e-8 of the
+    map's variance counts as constant (NaN): the FFT rounding would otherwise turn it into +-1. An exact
+    computation, DeepMind's included, gives +-1-like values there, so on noise-free place fields
+    ``"exclude"`` differs from DeepMind at the outer shifts (and in score_90: 0.31 against 0.76 on a
+    32-bin field of sigma 3 bins); ``"zero"`` matches DeepMind.
 
     Examples
     --------
