@@ -243,3 +243,16 @@ def test_plot_with_nothing_to_plot_says_so(tmp_path, arrays):
 def test_shuffles_of_a_single_sample_are_refused_clearly():
     with pytest.raises(gs.GridstatsInputError, match="at least 2 samples to shuffle, got 1"):
         gs.shuffle_thresholds(np.zeros((1, 2)), None, np.ones((1, 3)), n_shuffles=2, bins=4)
+
+
+def test_sac_figure_follows_nan_mode(tmp_path, arrays, monkeypatch):
+    import gridstats.report as report
+
+    seen = []
+    real = report.autocorrelograms
+    monkeypatch.setattr(report, "autocorrelograms", lambda m, **kw: seen.append(kw) or real(m, **kw))
+    np.savez(tmp_path / "a.npz", **arrays)
+    r = CliRunner().invoke(app, ["plot", str(tmp_path / "a.npz"), "--out", str(tmp_path / "f"), "--top", "2",
+                                 "--nan-mode", "zero"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert seen == [{"nan_mode": "zero"}]

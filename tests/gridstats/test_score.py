@@ -134,3 +134,14 @@ def test_shuffles_with_other_settings_are_refused(synth, rng):
         gs.score(pos, None, act, bins=8, extent=synth.EXTENT, nan_mode="zero", shuffle=sh)
     meta = json.loads(gs.score(pos, None, act, bins=8, extent=synth.EXTENT, shuffle=sh).schema.metadata[b"gridstats"])
     assert meta["shuffle"]["settings"]["sigma"] == 0.0 and meta["shuffle"]["settings"]["bins"] == [8, 8]
+
+
+def test_shuffles_of_non_square_maps_keep_the_other_scores(synth, rng):
+    pos, _ = synth.random_walk(6000, rng)
+    act = np.exp(-(pos[:, :1] + 3.2) / 0.5) + 0.05 * rng.standard_normal((6000, 1))
+    sh = gs.shuffle_thresholds(pos, None, act, n_shuffles=4, bins=(12, 16), extent=synth.EXTENT)
+    assert np.isnan(sh["per_unit"]["score_60"][95]).all()
+    assert np.isfinite(sh["per_unit"]["spatial_info"][95]).all()
+    with pytest.warns(gs.GridstatsWarning, match="not square"):
+        t = gs.score(pos, None, act, bins=(12, 16), extent=synth.EXTENT, shuffle=sh)
+    assert np.asarray(t["spatial_info"])[0] > np.asarray(t["spatial_info_p95"])[0]  # a wall cell beats its shuffles

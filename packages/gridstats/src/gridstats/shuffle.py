@@ -134,9 +134,10 @@ def _one_shuffle(i, s, index, act, ny, nx, ext, hd, hd_bins, null, kw):
     sums, counts = binned_sums(np.roll(index, -s), act, ny * nx)
     # The same map builder and options as score(), so the null matches the scores it judges.
     maps, occ = maps_from_sums(sums, counts, (ny, nx), min_occupancy=kw["min_occupancy"], sigma=kw["sigma"])
-    g = grid_scores(maps, extent=ext, nan_mode=kw["nan_mode"], min_max=kw["min_max"])
-    null["score_60"][i] = g["score_60"]
-    null["score_90"][i] = g["score_90"]
+    if ny == nx:  # as in score(): non-square maps have no gridness (their rows stay NaN)
+        g = grid_scores(maps, extent=ext, nan_mode=kw["nan_mode"], min_max=kw["min_max"])
+        null["score_60"][i] = g["score_60"]
+        null["score_90"][i] = g["score_90"]
     null["border"][i] = border_scores(maps)["border"]
     null["spatial_info"][i] = spatial_information(maps, occ)
     if hd is not None:
