@@ -26,9 +26,9 @@ def drive(cfg: EnvConfig, proposals: np.ndarray):
     n = len(proposals)
     draws = EpisodeDraws(np.zeros((n, 2)), np.zeros(n), proposals, None)
     backend = make_backend(cfg)
-    t = time.perf_counter()
+    t = time.process_time()
     parts = [record(backend, draws[i : i + 1], cfg) for i in range(n)]
-    rate = n / (time.perf_counter() - t)
+    rate = n / (time.process_time() - t)  # per CPU second: robust on a shared machine
     backend.close()
     f = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     return f, rate
@@ -44,17 +44,17 @@ def main():
     proposals = np.random.default_rng(1).integers(0, 7, (args.n, base.n_steps)).astype(np.int8)
     settings = {
         "naive 1/240, 50 iters, unmerged": PhysicsConfig(timestep_s=1 / 240, solver_iterations=50, merge_fixed_links=False),
-        "1/240, 10 iters, merged": PhysicsConfig(timestep_s=1 / 240),
-        "1/120, 10 iters, merged": PhysicsConfig(timestep_s=1 / 120),
-        "1/60, 10 iters, merged": PhysicsConfig(timestep_s=1 / 60),
-        "1/30, 10 iters, merged (default)": PhysicsConfig(timestep_s=1 / 30),
-        "1/25, 10 iters, merged": PhysicsConfig(timestep_s=1 / 25),
-        "1/30, 5 iters, merged": PhysicsConfig(timestep_s=1 / 30, solver_iterations=5),
+        "1/240, 5 iters, merged": PhysicsConfig(timestep_s=1 / 240),
+        "1/120, 5 iters, merged": PhysicsConfig(timestep_s=1 / 120),
+        "1/60, 5 iters, merged": PhysicsConfig(timestep_s=1 / 60),
+        "1/30, 5 iters, merged (default)": PhysicsConfig(timestep_s=1 / 30),
+        "1/25, 5 iters, merged": PhysicsConfig(timestep_s=1 / 25),
+        "1/30, 10 iters, merged": PhysicsConfig(timestep_s=1 / 30, solver_iterations=10),
     }
     runs = {name: drive(dataclasses.replace(base, physics=p), proposals) for name, p in settings.items()}
-    ref_same, ref_rate = runs["1/240, 10 iters, merged"]
+    ref_same, ref_rate = runs["1/240, 5 iters, merged"]
     print(f"{'setting':<34} {'1 s':>7} {'4 s':>7} {'20 s':>7}   {'speed':>6} {'|yaw|':>6}  {'rate':>6}  ratio")
-    print(f"{'':<34} {'RMS position difference (m)':>23}   {'m/s':>6} {'rad/s':>6}  {'traj/s':>6}")
+    print(f"{'':<34} {'RMS position difference (m)':>23}   {'m/s':>6} {'rad/s':>6}  {'/CPU s':>6}")
     for name, (f, rate) in runs.items():
         d = np.linalg.norm(f["target_pos"] - ref_same["target_pos"], axis=-1)
         rms = [np.sqrt(np.mean(d[:, k - 1] ** 2)) for k in (5, 20, 100)]
