@@ -15,5 +15,6 @@ activation_snapshots:
   dirpath: ${paths.output_dir}/snapshots
   # every K optimiser steps (null or 0: off); snapshots/step_XXXXXXXX.npz in the gridstats format
   every_n_steps: null
-  n_trajectories: 2000
+  # 1000 trajectories x 100 steps x (256 + 128) float32 units: about 156 MB per snapshot
+  n_trajectories: 1000
   split: eval

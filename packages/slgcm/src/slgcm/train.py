@@ -43,6 +43,20 @@ def _slgcm_cause(exc: BaseException) -> SlgcmError | None:
     return None
 
 
+def _single_console_log() -> None:
+    """Drop the console handler that ``import lightning`` installs when Hydra already logs to the console.
+
+    That handler plus propagation to Hydra's root handlers printed every Lightning message twice.
+    """
+    import logging
+
+    if logging.getLogger().handlers:
+        lg = logging.getLogger("lightning")
+        for h in list(lg.handlers):
+            if type(h) is logging.StreamHandler:
+                lg.removeHandler(h)
+
+
 def train(cfg: DictConfig) -> float | None:
     """Train one run described by a composed config; return ``cfg.optimized_metric`` for sweepers.
 
@@ -57,6 +71,7 @@ def train(cfg: DictConfig) -> float | None:
 
     if cfg.get("seed") is None:
         raise ConfigError("expected an integer seed, got None; set seed=... (0 is fine)")
+    _single_console_log()
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     run_config = OmegaConf.to_container(cfg, resolve=True)
     datamodule = instantiate(cfg.data)
