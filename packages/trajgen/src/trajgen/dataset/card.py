@@ -90,7 +90,8 @@ of samples within {cov['near_wall_m']} m of a wall.
 ## Provenance
 
 The full generation config is `config` in `manifest.json`; per-shard sha256 checksums are in `shards`.
-Check them with `trajgen validate DIR`.
+Check them with `trajgen validate DIR`. To regenerate the same bytes (same machine type and pybullet build):
+`trajgen info DIR --config > config.json && trajgen generate --out NEW_DIR --config config.json --workers 2`.
 """
     return "\n".join(front) + "\n" + body
 
