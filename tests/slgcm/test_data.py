@@ -137,3 +137,41 @@ def test_manifest_split_errors(dataset_parquet):
         m.split_shards("test")
     assert m.n_trajectories("eval") == json.loads((dataset_parquet / "manifest.json").read_text())["splits"][
         "eval"]["n_trajectories"]
+
+
+def test_stream_batch_count_and_resume_position(make_dataset):
+    """n_batches predicts what a rank yields, and the loader resumes at the right batch of the right epoch."""
+    from slgcm.datamodule import _EpochLoader
+
+    root = make_dataset(n_train_shards=3, per_shard=10)
+    m = read_manifest(root)
+    s = ShardStream(m, "train", TRAINING_FIELDS, 4, shuffle=True, seed=0, drop_last=True, shuffle_shards=2)
+    for epoch in (0, 1):
+        s.set_epoch(epoch)
+        assert len(_stream_ids(s)) == s.n_batches(epoch) == 7
+    done = [0]
+    loader = _EpochLoader(s, batch_size=None, epoch_fn=lambda: 0, batches_fn=lambda: done[0],
+                          n_batches_fn=lambda e: s.n_batches(e))
+    s.set_epoch(1)
+    want = _stream_ids(s)[3:]
+    done[0] = 7 + 3  # a whole epoch and three batches of the next
+    got = [b["init_pos"][:, 0].numpy() for b in loader]
+    assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))
+
+
+def test_memory_loader_resume_position_skips_used_batches(dataset_parquet):
+    from slgcm.datamodule import _EpochLoader
+
+    dm = TrajectoryDataModule(str(dataset_parquet), batch_size=8, mode="memory", seed=0)
+    arrays = dm.load_split("train")
+    sampler = BatchIndexSampler(32, 8, shuffle=True, seed=0, drop_last=True)
+    sampler.set_epoch(2)
+    want = list(sampler)[1:]
+    from slgcm.datamodule import ArrayBatches
+
+    loader = _EpochLoader(ArrayBatches(arrays), sampler=sampler, batch_size=None, epoch_fn=lambda: 0,
+                          batches_fn=lambda: 9, n_batches_fn=lambda e: len(sampler), constant=True)
+    got = [b["init_pos"].numpy() for b in loader]
+    assert len(got) == 3
+    for g, idx in zip(got, want):
+        np.testing.assert_array_equal(g, arrays["init_pos"][idx])

@@ -170,3 +170,20 @@ def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path):
     train(cfg)
     losses = _train_losses(tmp_path / "run")
     assert sorted(losses) == [0, 1, 2] and all(np.isfinite(list(losses.values())))
+
+
+def test_resume_mid_epoch_gives_the_losses_of_the_uninterrupted_run(compose_cfg, dataset_parquet, tmp_path):
+    """32 trajectories at batch 8 are 4 batches per epoch: stopping at step 10 is in the middle of epoch 2.
+
+    Before the fix, Lightning replayed the first batches of the epoch (and, with a fresh dropout stream, the masks
+    of step 0), so the resumed losses differed from the uninterrupted run's from step 10 on.
+    """
+    common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.limit_val_batches=0",
+              "validate_after_fit=false", "trainer.log_every_n_steps=1", "model.net.dropout=0.5"]
+    train(compose_cfg(*common, "trainer.max_steps=20", f"paths.output_dir={tmp_path / 'full'}"))
+    train(compose_cfg(*common, "trainer.max_steps=10", f"paths.output_dir={tmp_path / 'a'}"))
+    last = tmp_path / "a" / "checkpoints" / "last.ckpt"
+    train(compose_cfg(*common, "trainer.max_steps=20", f"ckpt_path={last}", f"paths.output_dir={tmp_path / 'b'}"))
+    full, resumed = _train_losses(tmp_path / "full"), _train_losses(tmp_path / "b")
+    assert sorted(resumed) == list(range(10, 20))
+    assert [resumed[s] for s in range(10, 20)] == [full[s] for s in range(10, 20)]

@@ -64,6 +64,8 @@ class BatchIndexSampler(Sampler):
         self.n, self.batch_size, self.shuffle, self.seed = n, batch_size, shuffle, seed
         self.drop_last, self.rank, self.world_size = drop_last, rank, world_size
         self.epoch = 0
+        #: batches of the current epoch to leave out once (set by a resumed loader; reset after one pass)
+        self.skip = 0
 
     def set_epoch(self, epoch: int) -> None:
         """Called by Lightning before each epoch."""
@@ -79,10 +81,13 @@ class BatchIndexSampler(Sampler):
         return part
 
     def __iter__(self) -> Iterator[np.ndarray]:
+        # Eager: the epoch and skip are read now, not at the first next(), so a later set_epoch (Lightning calls
+        # it after the first iter() of a fit) cannot change a pass that has already begun.
         idx = self._rank_indices()
         stop = len(idx) - len(idx) % self.batch_size if self.drop_last else len(idx)
-        for start in range(0, stop, self.batch_size):
-            yield idx[start : start + self.batch_size]
+        skip, self.skip = self.skip, 0
+        return iter([idx[start : start + self.batch_size]
+                     for start in range(skip * self.batch_size, stop, self.batch_size)])
 
     def __len__(self) -> int:
         n = len(self._rank_indices())
@@ -123,10 +128,18 @@ class ShardStream(IterableDataset):
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
 
-    def _my_shards(self, worker: int, n_workers: int):
+    def n_batches(self, epoch: int, n_workers: int = 1) -> int:
+        """Batches this rank yields in ``epoch`` with ``n_workers`` DataLoader workers (0 workers count as 1)."""
+        total = 0
+        for w in range(n_workers):
+            rows = sum(s.n_trajectories for s in self._my_shards(w, n_workers, epoch))
+            total += rows // self.batch_size if self.drop_last else math.ceil(rows / self.batch_size)
+        return total
+
+    def _my_shards(self, worker: int, n_workers: int, epoch: int | None = None):
         shards = self.manifest.split_shards(self.split)
         if self.shuffle:
-            order = np.random.default_rng([self.seed, self.epoch, 1]).permutation(len(shards))
+            order = np.random.default_rng([self.seed, self.epoch if epoch is None else epoch, 1]).permutation(len(shards))
             shards = [shards[i] for i in order]
         if self.drop_last:
             shards = shards[: len(shards) - len(shards) % self.world_size]
@@ -156,15 +169,58 @@ class ShardStream(IterableDataset):
 
 
 class _EpochLoader(DataLoader):
-    """A DataLoader that tells its streaming dataset the epoch before the workers copy it."""
+    """A DataLoader whose data order is a function of ``(seed, global batch index)`` only, so resuming is exact.
 
-    def __init__(self, *args, epoch_fn, **kwargs):
+    Every ``iter()`` asks ``batches_fn`` how many training batches were already trained on (Lightning's
+    ``batch_progress.total.processed``, restored from a checkpoint), finds the data epoch and the position within it
+    (``n_batches_fn(epoch)`` batches per epoch) and starts there. A run resumed in the middle of an epoch therefore
+    continues with exactly the batches the uninterrupted run would have used, whatever Lightning's own epoch
+    counter says (a run stopped by ``max_steps`` counts its last, partial epoch as finished). Without ``batches_fn``
+    (evaluation) it simply passes ``epoch_fn()`` to the sampler or dataset.
+    """
+
+    def __init__(self, *args, epoch_fn, batches_fn=None, n_batches_fn=None, constant=False, **kwargs):
         super().__init__(*args, **kwargs)
-        self._epoch_fn = epoch_fn
+        self._epoch_fn, self._batches_fn, self._n_batches_fn = epoch_fn, batches_fn, n_batches_fn
+        self._constant = constant
+
+    # Lightning treats a loader with these two methods as resumable (no "not resumable" warning); the position is
+    # recomputed from the restored step counters, so there is nothing else to store.
+    def state_dict(self) -> dict:
+        return {"batches_done": int((self._batches_fn() if self._batches_fn else 0) or 0)}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+    def position(self) -> tuple[int | None, int]:
+        """(data epoch, batches of it already used) for the next iteration; epoch None: leave it as set."""
+        if self._batches_fn is None:
+            return self._epoch_fn(), 0
+        done, epoch = self._batches_fn(), 0
+        if done is None:
+            return None, 0
+        done = int(done)
+        while True:
+            n = int(self._n_batches_fn(epoch))
+            if n <= 0 or done < n:
+                return epoch, max(0, done)
+            if self._constant:  # every epoch has n batches (memory mode): jump
+                return epoch + done // n, done % n
+            done, epoch = done - n, epoch + 1
 
     def __iter__(self):
-        self.dataset.set_epoch(self._epoch_fn())
-        return super().__iter__()
+        epoch, skip = self.position()
+        target = self.sampler if isinstance(self.sampler, BatchIndexSampler) else self.dataset
+        if epoch is not None:
+            target.set_epoch(epoch)
+        if isinstance(target, BatchIndexSampler):
+            target.skip = skip
+            return super().__iter__()
+        it = super().__iter__()
+        for _ in range(skip):
+            if next(it, None) is None:
+                break
+        return it
 
 
 class TrajectoryDataModule(L.LightningDataModule):
@@ -264,6 +320,16 @@ class TrajectoryDataModule(L.LightningDataModule):
         trainer = getattr(self, "trainer", None)
         return 0 if trainer is None else int(trainer.current_epoch)
 
+    def _batches_done(self) -> int | None:
+        """Training batches already trained on in this run (restored from the checkpoint on resume).
+
+        ``None`` outside a Trainer: the loader then keeps whatever epoch ``set_epoch`` gave its sampler.
+        """
+        trainer = getattr(self, "trainer", None)
+        if trainer is None:
+            return None
+        return int(trainer.fit_loop.epoch_loop.batch_progress.total.processed)
+
     def _loader(self, split: str, batch_size: int, train: bool) -> DataLoader:
         rank, world = self._rank()
         common = dict(num_workers=self.num_workers, pin_memory=False)
@@ -277,15 +343,22 @@ class TrajectoryDataModule(L.LightningDataModule):
                 )
             sampler = BatchIndexSampler(n, batch_size, shuffle=train, seed=self.seed, drop_last=train,
                                         rank=rank, world_size=world)
-            return DataLoader(ArrayBatches(arrays, self.velocity_field), sampler=sampler, batch_size=None,
-                              persistent_workers=self.num_workers > 0, **common)
+            if not train:
+                return DataLoader(ArrayBatches(arrays, self.velocity_field), sampler=sampler, batch_size=None,
+                                  persistent_workers=self.num_workers > 0, **common)
+            return _EpochLoader(ArrayBatches(arrays, self.velocity_field), sampler=sampler, batch_size=None,
+                                persistent_workers=self.num_workers > 0, epoch_fn=self._epoch,
+                                batches_fn=self._batches_done, n_batches_fn=lambda epoch: len(sampler), constant=True,
+                                **common)
         if self.max_trajectories.get(split):
             warnings.warn("max_*_trajectories is ignored in stream mode", stacklevel=2)
         stream = ShardStream(self.manifest, split, self.fields, batch_size, shuffle=train, seed=self.seed,
                              drop_last=train, shuffle_shards=self.shuffle_shards,
                              velocity_field=self.velocity_field, rank=rank, world_size=world)
         # Workers must not persist: each epoch they need a fresh copy of the dataset carrying the new epoch.
-        return _EpochLoader(stream, batch_size=None, epoch_fn=self._epoch, **common)
+        return _EpochLoader(stream, batch_size=None, epoch_fn=self._epoch,
+                            batches_fn=self._batches_done if train else None,
+                            n_batches_fn=lambda epoch: stream.n_batches(epoch, max(1, self.num_workers)), **common)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader(self.train_split, self.batch_size, train=True)

@@ -47,6 +47,19 @@ class BitDropout(nn.Dropout):
             self._rng = np.random.default_rng([int(torch.randint(0, 2**62, (1,)).item()), rank])
         return self._rng
 
+    def rng_state(self) -> dict | None:
+        """State of the mask generator (``None`` before first use), stored in checkpoints for exact resumes."""
+        return None if self._rng is None else self._rng.bit_generator.state
+
+    def set_rng_state(self, state: dict | None) -> None:
+        """Restore a state from :meth:`rng_state` (``None``: seed afresh from torch's RNG at next use)."""
+        if state is None:
+            self._rng = None
+            return
+        rng = np.random.default_rng()
+        rng.bit_generator.state = state
+        self._rng = rng
+
     def _mask(self, shape: torch.Size) -> torch.Tensor:
         n = int(np.prod(shape))
         rng = self._generator()

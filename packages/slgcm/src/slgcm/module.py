@@ -113,4 +113,13 @@ class GridCellModule(L.LightningModule):
             "n_place": self.place.n_cells,
             "n_hd": self.hd.n_cells,
             "extent": self.place.extent.tolist(),
+            # Random streams, so that ckpt_path=... continues with the dropout masks the run would have drawn.
+            "rng": {"dropout": self.net.dropout.rng_state(), "torch": torch.get_rng_state()},
         }
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        rng = (checkpoint.get("slgcm") or {}).get("rng")
+        if rng:
+            self.net.dropout.set_rng_state(rng.get("dropout"))
+            if rng.get("torch") is not None:
+                torch.set_rng_state(rng["torch"])
