@@ -139,6 +139,8 @@ def test_cli_export_and_eval(trained, dataset_h5, tmp_path):
     (["{ckpt}", "--data", "{tmp}/nodata"], "expected a dataset directory"),
     (["{ckpt}", "--data", "{data}", "--out", "{tmp}/acts.txt"], "expected an output ending in"),
     (["{ckpt}", "--data", "{data}", "--split", "test"], "expected split 'test'"),
+    # an unwritable location (creating files under /proc fails even for root) used to end in an h5py traceback
+    (["{ckpt}", "--data", "{data}", "--out", "/proc/acts.h5"], "expected a writable location"),
 ])
 def test_cli_bad_input_one_line(trained, dataset_parquet, tmp_path, args, msg):
     args = [a.format(ckpt=trained, tmp=tmp_path, data=dataset_parquet) for a in args]
@@ -159,3 +161,17 @@ def test_loaded_network_reproduces_the_manifest_arena(trained, dataset_parquet):
     loaded = load_checkpoint(trained)
     np.testing.assert_allclose(loaded.place.extent.numpy(), read_manifest(dataset_parquet).extent)
     assert loaded.seed == 7 and loaded.global_step == 20 and not loaded.net.training
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "h5"])
+def test_cli_damaged_shard_one_line(trained, make_dataset, tmp_path, fmt):
+    """A shard that is not Parquet/HDF5 (e.g. truncated by a copy) is bad input, not a pyarrow/h5py traceback."""
+    root = make_dataset("damaged", fmt=fmt)
+    shard = read_manifest(root).split_shards("eval")[0].path
+    shard.write_bytes(b"not a shard" * 100)
+    for prog, extra in (("slgcm-export", ["--out", str(tmp_path / "a.h5")]), ("slgcm-eval", ["--out", str(tmp_path)])):
+        p = subprocess.run([str(BIN / prog), str(trained), "--data", str(root), *extra], capture_output=True,
+                           text=True, cwd=tmp_path)
+        assert p.returncode == 2, p.stderr
+        assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0, p.stderr
+        assert "expected a readable shard" in p.stderr and shard.name in p.stderr

@@ -72,11 +72,14 @@ def test_two_point_multirun_sweep(dataset_parquet, tmp_path):
     assert a[0] == b[0] and a[9] != b[9]
 
 
-@pytest.mark.parametrize("case", ["missing_data", "no_gpu"])
-def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, tmp_path, case):
+@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard"])
+def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset, tmp_path, case):
     if case == "no_gpu" and torch.cuda.is_available():
         pytest.skip("a GPU is present")
+    damaged = make_dataset("damaged")
+    (damaged / "train" / "train-00001-of-00002.parquet").write_bytes(b"junk" * 64)
     args, msg = {
+        "damaged_shard": ([f"data.root={damaged}"], "expected a readable shard"),
         "missing_data": ([f"data.root={tmp_path / 'missing'}"], "expected a dataset directory"),
         "no_gpu": ([f"data.root={dataset_parquet}", "trainer.accelerator=gpu"], "No supported gpu backend"),
     }[case]

@@ -40,7 +40,7 @@ def export(
     try:
         path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
                                   max_trajectories=max_trajectories)
-    except SlgcmError as exc:
+    except (SlgcmError, OSError) as exc:
         _fail("slgcm-export", exc)
     print(path)
 
@@ -61,10 +61,10 @@ def evaluate(
     try:
         result = run_eval(ckpt, data, split=split, batch_size=batch_size, max_trajectories=max_trajectories)
         out.mkdir(parents=True, exist_ok=True)
+        table = write_table(result, out / "decoding_error.csv")
+        plot = plot_errors(result, out / "decoding_error.png")
     except (SlgcmError, OSError) as exc:
         _fail("slgcm-eval", exc)
-    table = write_table(result, out / "decoding_error.csv")
-    plot = plot_errors(result, out / "decoding_error.png")
     T = len(result.pos_err_cm)
     print(f"{'step':>6} {'pos_err_cm':>11} {'hd_err_deg':>11}")
     for t in sorted({0, *range(9, T, max(1, T // 10)), T - 1}):

@@ -229,22 +229,42 @@ def iter_shard_blocks(
         Each field with shape ``(n, *field_shape)``.
     """
     shapes = {name: _field_shape(manifest, name) for name in fields}
-    if _check_suffix(shard.path) == ".parquet":
-        import pyarrow.parquet as pq
+    suffix = _check_suffix(shard.path)
+    blocks = _parquet_blocks(shard.path, fields, shapes, block_rows) if suffix == ".parquet" else _h5_blocks(
+        shard.path, fields, block_rows)
+    try:
+        yield from blocks
+    except (OSError, KeyError, ValueError, TypeError) as exc:
+        raise DatasetError(_damaged(shard.path, exc)) from None
+    except Exception as exc:  # pyarrow's ArrowException family
+        if type(exc).__module__.startswith("pyarrow"):
+            raise DatasetError(_damaged(shard.path, exc)) from None
+        raise
 
-        pf = pq.ParquetFile(shard.path)
-        for rg in range(pf.num_row_groups):
-            table = pf.read_row_group(rg, columns=list(fields))
-            for start in range(0, len(table), block_rows):
-                part = table.slice(start, block_rows)
-                yield {name: _parquet_column(part, name, shapes[name]) for name in fields}
-    else:
-        import h5py
 
-        with h5py.File(shard.path, "r") as f:
-            n = int(f[fields[0]].shape[0])
-            for start in range(0, n, block_rows):
-                yield {name: np.asarray(f[name][start : start + block_rows]) for name in fields}
+def _damaged(path: Path, exc: BaseException) -> str:
+    return (f"expected a readable shard at {path}, got {type(exc).__name__}: {exc}; the file is damaged or not in "
+            "the datasets/FORMAT.md layout (data.verify=true checks every shard's sha256)")
+
+
+def _parquet_blocks(path, fields, shapes, block_rows):
+    import pyarrow.parquet as pq
+
+    pf = pq.ParquetFile(path)
+    for rg in range(pf.num_row_groups):
+        table = pf.read_row_group(rg, columns=list(fields))
+        for start in range(0, len(table), block_rows):
+            part = table.slice(start, block_rows)
+            yield {name: _parquet_column(part, name, shapes[name]) for name in fields}
+
+
+def _h5_blocks(path, fields, block_rows):
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        n = int(f[fields[0]].shape[0])
+        for start in range(0, n, block_rows):
+            yield {name: np.asarray(f[name][start : start + block_rows]) for name in fields}
 
 
 def read_shard(manifest: Manifest, shard: ShardInfo, fields: Sequence[str]) -> dict[str, np.ndarray]:

@@ -167,4 +167,7 @@ def open_writer(out: str | Path, n: int, shapes: dict[str, tuple[int, ...]], met
         raise ConfigError(f"expected an output ending in {', '.join(FORMATS)}, got {out.name!r}")
     if not out.parent.is_dir():
         raise ConfigError(f"expected an existing directory for {out}, got none; create {out.parent} first")
-    return cls(out, n, shapes, meta)
+    try:
+        return cls(out, n, shapes, meta)
+    except OSError as exc:
+        raise ConfigError(f"expected a writable location for {out}, got {type(exc).__name__}: {exc}") from None
