@@ -175,3 +175,16 @@ def test_cli_damaged_shard_one_line(trained, make_dataset, tmp_path, fmt):
         assert p.returncode == 2, p.stderr
         assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0, p.stderr
         assert "expected a readable shard" in p.stderr and shard.name in p.stderr
+
+
+@pytest.mark.parametrize("kw,msg", [(dict(dt=0.05), "training step dt"), (dict(side=3.0), "training arena")])
+def test_export_and_eval_refuse_another_dt_or_arena(trained, make_dataset, tmp_path, kw, msg):
+    """The smoke network was trained at dt 0.1 s in a 2 m box: other data would decode silently wrong."""
+    from slgcm.errors import ConfigError
+
+    other = make_dataset("other", **kw)
+    with pytest.raises(ConfigError, match=msg):
+        export_activations(trained, other, tmp_path / "x.h5")
+    with pytest.raises(ConfigError, match=msg):
+        evaluate(trained, other)
+    assert not list(tmp_path.glob("*.h5")) and not list(tmp_path.glob(".*tmp*"))

@@ -13,7 +13,7 @@ import numpy as np
 from slgcm.build import Loaded, load_checkpoint
 from slgcm.dataset import read_manifest
 from slgcm.errors import ConfigError
-from slgcm.export import iter_split, run_network
+from slgcm.export import check_compatible, iter_split, run_network
 
 __all__ = ["EvalResult", "evaluate", "write_table", "plot_errors"]
 
@@ -55,6 +55,7 @@ def evaluate(ckpt: str | Path | Loaded, data: str | Path, split: str = "eval", b
     """Decode position (mean of the top-k place-cell centres) and heading after every step of every trajectory."""
     loaded = ckpt if isinstance(ckpt, Loaded) else load_checkpoint(ckpt)
     manifest = read_manifest(data)
+    check_compatible(loaded, manifest)
     if batch_size < 1:
         raise ConfigError(f"expected batch_size >= 1, got {batch_size}")
     velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")

@@ -16,7 +16,8 @@ from slgcm.errors import ConfigError
 from slgcm.model import GridCellNet
 from slgcm.writers import open_writer
 
-__all__ = ["EXPORT_FIELDS", "run_network", "iter_split", "export_activations", "export_shapes", "export_meta"]
+__all__ = ["EXPORT_FIELDS", "run_network", "iter_split", "export_activations", "export_shapes", "export_meta",
+           "check_compatible"]
 
 #: Dataset fields an export reads.
 EXPORT_FIELDS = ("traj_id", "init_pos", "init_hd", "ego_vel", "target_pos", "target_hd")
@@ -114,6 +115,28 @@ def iter_split(manifest: Manifest, split: str, fields=EXPORT_FIELDS, block_rows:
                 return
 
 
+def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
+    """Refuse a dataset whose step duration or arena differs from the training data's.
+
+    The network integrates per step: at another ``dt`` the same speeds mean other displacements, and place cells
+    cover the training arena only, so the decoded positions would be silently wrong. Longer trajectories (another
+    ``T``) are fine. Checkpoints without the ``dataset`` provenance are not checked.
+
+    Raises
+    ------
+    ConfigError
+    """
+    trained = loaded.config.get("dataset") or {}
+    dt = trained.get("dt")
+    if dt is not None and not np.isclose(float(dt), manifest.dt, rtol=1e-6, atol=0.0):
+        raise ConfigError(f"expected a dataset with the training step dt = {dt} s, got dt = {manifest.dt} s in "
+                          f"{manifest.root}; the network integrates per step, so its outputs would be wrong")
+    extent = trained.get("extent")
+    if extent is not None and not np.allclose(np.asarray(extent, np.float64), manifest.extent, atol=1e-6):
+        raise ConfigError(f"expected the training arena {np.asarray(extent).tolist()} (m), got "
+                          f"{manifest.extent.tolist()} in {manifest.root}; the place cells only cover the training arena")
+
+
 def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | Path, split: str = "eval",
                        batch_size: int = 500, max_trajectories: int | None = None) -> Path:
     """Write the activations of a trained network over one split of a dataset.
@@ -139,6 +162,7 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
     """
     loaded = ckpt if isinstance(ckpt, Loaded) else load_checkpoint(ckpt)
     manifest = read_manifest(data)
+    check_compatible(loaded, manifest)
     n = manifest.n_trajectories(split)
     if max_trajectories is not None:
         if max_trajectories < 1:
