@@ -175,14 +175,17 @@ def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path):
     assert sorted(losses) == [0, 1, 2] and all(np.isfinite(list(losses.values())))
 
 
-def test_resume_mid_epoch_gives_the_losses_of_the_uninterrupted_run(compose_cfg, dataset_parquet, tmp_path):
+@pytest.mark.parametrize("data", [["data.mode=memory"],
+                                  ["data.mode=stream", "data.num_workers=2", "data.shuffle_shards=1"]],
+                         ids=["memory", "stream-2-workers"])
+def test_resume_mid_epoch_gives_the_losses_of_the_uninterrupted_run(compose_cfg, dataset_parquet, tmp_path, data):
     """32 trajectories at batch 8 are 4 batches per epoch: stopping at step 10 is in the middle of epoch 2.
 
     Before the fix, Lightning replayed the first batches of the epoch (and, with a fresh dropout stream, the masks
     of step 0), so the resumed losses differed from the uninterrupted run's from step 10 on.
     """
     common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.limit_val_batches=0",
-              "validate_after_fit=false", "trainer.log_every_n_steps=1", "model.net.dropout=0.5"]
+              "validate_after_fit=false", "trainer.log_every_n_steps=1", "model.net.dropout=0.5", *data]
     train(compose_cfg(*common, "trainer.max_steps=20", f"paths.output_dir={tmp_path / 'full'}"))
     train(compose_cfg(*common, "trainer.max_steps=10", f"paths.output_dir={tmp_path / 'a'}"))
     last = tmp_path / "a" / "checkpoints" / "last.ckpt"
