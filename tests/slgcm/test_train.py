@@ -72,7 +72,7 @@ def test_two_point_multirun_sweep(dataset_parquet, tmp_path):
     assert a[0] == b[0] and a[9] != b[9]
 
 
-@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard"])
+@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "bad_seed", "bad_lr", "not_a_checkpoint"])
 def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset, tmp_path, case):
     if case == "no_gpu" and torch.cuda.is_available():
         pytest.skip("a GPU is present")
@@ -80,6 +80,11 @@ def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset
     (damaged / "train" / "train-00001-of-00002.parquet").write_bytes(b"junk" * 64)
     args, msg = {
         "damaged_shard": ([f"data.root={damaged}"], "expected a readable shard"),
+        # these three ended in tracebacks (int('abc'), torch's "Invalid learning rate", Lightning's torch.load)
+        "bad_seed": ([f"data.root={dataset_parquet}", "seed=abc"], "expected an integer seed"),
+        "bad_lr": ([f"data.root={dataset_parquet}", "optim.lr=-1"], "Invalid learning rate"),
+        "not_a_checkpoint": ([f"data.root={dataset_parquet}", f"ckpt_path={dataset_parquet / 'manifest.json'}"],
+                             "expected a torch checkpoint"),
         "missing_data": ([f"data.root={tmp_path / 'missing'}"], "expected a dataset directory"),
         "no_gpu": ([f"data.root={dataset_parquet}", "trainer.accelerator=gpu"], "No supported gpu backend"),
     }[case]

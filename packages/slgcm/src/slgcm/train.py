@@ -57,6 +57,28 @@ def _single_console_log() -> None:
                 lg.removeHandler(h)
 
 
+def _check_checkpoint(path) -> None:
+    """``ckpt_path`` must name a checkpoint written by slgcm-train (checked before any training work)."""
+    from slgcm.build import load_checkpoint
+
+    if not Path(path).is_file():
+        raise ConfigError(f"expected ckpt_path to be a checkpoint file, got {str(path)!r} which does not exist")
+    load_checkpoint(path)  # raises CheckpointError for anything else
+
+
+def _check_optimiser(module) -> None:
+    """Build the optimiser and schedule once now, so that bad ``optim.*``/``scheduler.*`` values are config errors.
+
+    Lightning would build them inside ``fit``, where torch's ValueError (e.g. "Invalid learning rate") surfaced as
+    a traceback. The objects are thrown away; Lightning builds its own.
+    """
+    try:
+        conf = module.configure_optimizers()
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ConfigError(f"could not build the optimiser or schedule from the config: {exc}") from None
+    del conf
+
+
 def train(cfg: DictConfig) -> float | None:
     """Train one run described by a composed config; return ``cfg.optimized_metric`` for sweepers.
 
@@ -69,8 +91,11 @@ def train(cfg: DictConfig) -> float | None:
 
     from slgcm.build import build_module
 
-    if cfg.get("seed") is None:
-        raise ConfigError("expected an integer seed, got None; set seed=... (0 is fine)")
+    seed = cfg.get("seed")
+    if seed is None or isinstance(seed, bool) or not isinstance(seed, int):
+        raise ConfigError(f"expected an integer seed, got {seed!r}; set seed=... (0 is fine)")
+    if cfg.get("ckpt_path"):
+        _check_checkpoint(cfg.ckpt_path)
     _single_console_log()
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     run_config = OmegaConf.to_container(cfg, resolve=True)
@@ -80,6 +105,7 @@ def train(cfg: DictConfig) -> float | None:
     run_config["dataset"] = {"root": str(m.root), "name": m.raw.get("name"), "T": m.T, "dt": m.dt,
                              "dataset_version": m.raw.get("dataset_version"), "extent": m.extent.tolist()}
     module = build_module(cfg, datamodule.extent, run_config=run_config)
+    _check_optimiser(module)
     callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     if not loggers:
@@ -88,8 +114,6 @@ def train(cfg: DictConfig) -> float | None:
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
     for lg in loggers:
         lg.log_hyperparams(run_config)
-    if cfg.get("ckpt_path") and not Path(cfg.ckpt_path).is_file():
-        raise ConfigError(f"expected ckpt_path to be a checkpoint file, got {cfg.ckpt_path!r} which does not exist")
     torch.set_float32_matmul_precision("high")
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
     ckpt_cb = trainer.checkpoint_callback
