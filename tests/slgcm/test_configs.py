@@ -83,3 +83,11 @@ def test_input_noise_only_in_training(compose_cfg, dataset_parquet):
     # noise on the speed channel only: a zero-std module is exactly clean in training mode too
     module.input_noise_std.zero_()
     assert torch.equal(module(batch).pc_logits, clean)
+
+
+def test_cosine_schedule_needs_a_step_budget(compose_cfg, dataset_parquet):
+    """experiment=paper is epoch-based (max_steps -1): scheduler=cosine would get T_max = -1 unless told."""
+    cfg = compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", "scheduler=cosine", "trainer.max_steps=-1",
+                      "trainer.max_epochs=1")
+    with pytest.raises(ConfigError, match="T_max"):
+        train(cfg)

@@ -76,6 +76,11 @@ def _check_optimiser(module) -> None:
         conf = module.configure_optimizers()
     except (ValueError, TypeError, KeyError) as exc:
         raise ConfigError(f"could not build the optimiser or schedule from the config: {exc}") from None
+    sched = conf["lr_scheduler"]["scheduler"] if isinstance(conf, dict) else None
+    if sched is not None and getattr(sched, "T_max", 1) < 1:
+        # scheduler=cosine takes T_max from trainer.max_steps, which is -1 in epoch-based runs (experiment=paper)
+        raise ConfigError(f"expected scheduler.T_max >= 1 optimiser steps, got {sched.T_max}; with "
+                          "trainer.max_steps=-1 set scheduler.T_max=... explicitly")
     del conf
 
 
