@@ -2,7 +2,8 @@
 # The recipe that gave grid-like linear units soonest on a 2-core CPU (docs/slgcm.md, "The fast preset"):
 # Adam lr 1e-3, value clipping 1e-3, batch 10 (emergence is limited by updates, not samples), Gaussian place
 # cells with DeepMind's 0.01 m width in a 2.2 m box scaled to the arena, 12 HD cells, snapshots for gridness
-# curves. Measured in a 2.2 m box (pilot.md); on the 6.4 m arena only the scaling was applied (not re-measured).
+# curves. Chosen in a 2.2 m box (pilot.md), then measured on trajgen's 6.4 m kinematic dataset (docs/slgcm.md):
+# grid-like units within minutes, but box-scale (spacing ~0.6-0.8 of the side), not multi-field grids.
 defaults:
   - override /optim: adam
   - override /cells: gaussian
