@@ -175,3 +175,23 @@ def test_memory_loader_resume_position_skips_used_batches(dataset_parquet):
     assert len(got) == 3
     for g, idx in zip(got, want):
         np.testing.assert_array_equal(g, arrays["init_pos"][idx])
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "h5"])
+def test_reader_returns_exactly_what_the_fixture_wrote(make_dataset, fmt):
+    """Independent reference: the fixture's own arrays, regenerated from its seeds (not another slgcm reader)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("_slgcm_fixture_writer", Path(__file__).with_name("conftest.py"))
+    writer = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(writer)
+    make_trajectories = writer.make_trajectories
+
+    root = make_dataset(fmt=fmt, n_train_shards=2, n_eval_shards=1, per_shard=16, T=20, side=2.0, dt=0.1, seed=0)
+    m = read_manifest(root)
+    for g, shard in enumerate(m.split_shards("train") + m.split_shards("eval")):
+        want = make_trajectories(16, 20, 2.0, 0.1, np.random.default_rng(np.random.SeedSequence(0, spawn_key=(g,))))
+        got = read_shard(m, shard, TRAINING_FIELDS)
+        for k in TRAINING_FIELDS:
+            np.testing.assert_array_equal(got[k], want[k], err_msg=f"{fmt} shard {g} {k}")
