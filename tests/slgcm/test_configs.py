@@ -48,6 +48,7 @@ def test_banino_preset_is_deepmind_defaults_scaled_to_the_arena(compose_cfg, dat
     assert module.net.bottleneck.bias is None and module.net.dropout.p == 0.5
     paper = compose_cfg("experiment=paper", f"data.root={dataset_parquet}")
     assert paper.trainer.max_epochs == 124 and paper.trainer.max_steps == -1
+    assert compose_cfg("experiment=paper").data.root == "data/husky-physics-100k"  # "on the physics dataset"
 
 
 def test_common_overrides(compose_cfg, dataset_parquet):
