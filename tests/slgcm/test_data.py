@@ -156,7 +156,7 @@ def test_stream_batch_count_and_resume_position(make_dataset):
     want = _stream_ids(s)[3:]
     done[0] = 7 + 3  # a whole epoch and three batches of the next
     got = [b["init_pos"][:, 0].numpy() for b in loader]
-    assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))
+    assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
 
 
 def test_memory_loader_resume_position_skips_used_batches(dataset_parquet):
@@ -173,7 +173,7 @@ def test_memory_loader_resume_position_skips_used_batches(dataset_parquet):
                           batches_fn=lambda: 9, n_batches_fn=lambda e: len(sampler), constant=True)
     got = [b["init_pos"].numpy() for b in loader]
     assert len(got) == 3
-    for g, idx in zip(got, want):
+    for g, idx in zip(got, want, strict=True):
         np.testing.assert_array_equal(g, arrays["init_pos"][idx])
 
 
