@@ -117,3 +117,9 @@ def test_bad_options_and_overrides_are_clear_errors():
         env.reset(options={"position": [5.0, 0.0]})
     with pytest.raises(trajgen.ConfigError, match="unknown config key 'foo'"):
         HuskySquareEnv(foo=1)
+
+
+def test_step_before_reset_is_a_clear_error():
+    env = HuskySquareEnv(backend="kinematic")
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
+        env.step(3)

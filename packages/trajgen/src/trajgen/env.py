@@ -94,6 +94,7 @@ class HuskySquareEnv(gym.Env):
         self._pos = np.zeros((2, 2))  # previous and current position
         self._hd = np.zeros(2)
         self._odom = None
+        self._latency = [3] * config.noise.latency_steps
         self._t = 0
 
     def _ensure_backend(self):
@@ -129,6 +130,8 @@ class HuskySquareEnv(gym.Env):
         return self._observation(0.0, 0.0, advance_odometry=False), {"cmd_ang": 0.0}
 
     def step(self, action):
+        if self._backend is None:
+            raise RuntimeError("call reset() before step(): the episode has no start pose yet")
         if not self.action_space.contains(action):
             raise ValueError(f"action: expected an integer in [0, {N_ACTIONS - 1}], got {action!r}")
         backend = self._ensure_backend()
