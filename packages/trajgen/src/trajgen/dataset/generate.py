@@ -276,7 +276,9 @@ def generate(
     check_folder(cfg, out)
     wanted = parse_shard_range(shard_range, cfg.n_shards)
     specs = [s for s in plan_shards(cfg) if s.global_index in wanted]
-    todo = [s for s in specs if verified_receipt(cfg, s, out) is None]
+    # receipts whose file this call has hashed (the kept ones) or written (the new ones): finalize trusts them
+    verified = {s.path: r for s in specs if (r := verified_receipt(cfg, s, out)) is not None}
+    todo = [s for s in specs if s.path not in verified]
     total = len(todo) * cfg.per_shard
     done = 0
     if on_progress:
@@ -292,7 +294,7 @@ def generate(
                 if on_progress:
                     on_progress(done, total)
 
-            generate_shard(cfg, spec, out, progress=tick)
+            verified[spec.path] = generate_shard(cfg, spec, out, progress=tick)
     elif todo:
         ctx = mp.get_context("spawn")  # fresh interpreters: pybullet clients must not be forked
         with ctx.Manager() as manager, ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
@@ -305,6 +307,7 @@ def generate(
                         for p in pending:
                             p.cancel()
                         raise f.exception()
+                    verified[f.result()["path"]] = f.result()
                 done += _drain(q)  # manager-queue puts are synchronous, so a finished shard's ticks are all in
                 if on_progress:
                     on_progress(done, total)
@@ -314,6 +317,7 @@ def generate(
     if finalize_when_done:
         from trajgen.dataset.manifest import finalize
 
-        if all(verified_receipt(cfg, s, out, check_hash=False) for s in plan_shards(cfg)):
-            manifest = finalize(out, cfg, name=name)
+        others = [s for s in plan_shards(cfg) if s.path not in verified]
+        if all(verified_receipt(cfg, s, out, check_hash=False) for s in others):
+            manifest = finalize(out, cfg, name=name, verified=verified)
     return {"made": len(todo), "kept": len(specs) - len(todo), "manifest": manifest}

@@ -78,14 +78,19 @@ def dataset_coverage(out: Path, cfg: GenerationConfig, receipts: list[dict]) -> 
     return {**_summary(counts, near, n, half_m=half), "counts_xy": counts.astype(int).tolist()}
 
 
-def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None) -> dict:
-    """Verify every shard, then write the dataset card and, last, ``manifest.json``."""
+def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verified: dict | None = None) -> dict:
+    """Verify every shard, then write the dataset card and, last, ``manifest.json``.
+
+    ``verified`` maps shard paths to receipts whose files the caller has just hashed or written; those are not
+    hashed a second time.
+    """
     from trajgen.dataset.card import write_card
 
     out = Path(out)
+    verified = verified or {}
     receipts, missing = [], []
     for spec in plan_shards(cfg):
-        r = verified_receipt(cfg, spec, out)
+        r = verified.get(spec.path) or verified_receipt(cfg, spec, out)
         (receipts.append(r) if r else missing.append(spec.path))
     if missing:
         raise DatasetError(
