@@ -168,12 +168,6 @@ class PhysicsHusky:
         _, _, yaw = self.client.getEulerFromQuaternion(orn)
         return pos[0], pos[1], yaw
 
-    def body_velocity(self) -> tuple[float, float]:
-        """Instantaneous egocentric forward speed (m/s) and yaw rate (rad/s) of the base."""
-        lin, ang = self.client.getBaseVelocity(self.robot)
-        _, _, yaw = self.pose()
-        return lin[0] * math.cos(yaw) + lin[1] * math.sin(yaw), ang[2]
-
     def wall_contacts(self) -> int:
         """Number of contact points between the robot and the walls right now."""
         return sum(len(self.client.getContactPoints(self.robot, w)) for w in self.walls)

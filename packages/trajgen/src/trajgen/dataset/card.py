@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -104,6 +103,3 @@ def write_card(out: Path, manifest: dict) -> Path:
     os.replace(tmp, path)
     return path
 
-
-def card_from_folder(out: Path) -> Path:
-    return write_card(out, json.loads((Path(out) / "manifest.json").read_text()))
