@@ -6,13 +6,17 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DEMO_DIR ?= data/demo
+DEMO_RUN ?= runs/demo
+# the console scripts of the environment, for scripts/experiment.sh
+export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 # pytest workers: the suite is sized for 2 cores.
 TEST_WORKERS ?= 2
 
-.PHONY: setup test demo lint bench clean help
+.PHONY: setup test demo reproduce lint bench clean help
 
 help:
-	@echo "make demo   - set up and run the main job (generate a small physics dataset and describe it)"
+	@echo "make demo   - set up and run the main job: physics dataset -> train (fast) -> export -> score -> report"
+	@echo "make reproduce - the full study at paper scale (datasets of 100k trajectories; paper and fast presets)"
 	@echo "make test   - set up and run the whole test suite"
 	@echo "make setup  - create .venv with the three packages (editable) and the test tools"
 	@echo "make lint   - ruff"
@@ -30,9 +34,26 @@ $(STAMP): pyproject.toml constraints.txt packages/trajgen/pyproject.toml package
 test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
+# The main job, resumable (a rerun reuses the dataset, the checkpoint and the scores): 8,000 physics trajectories,
+# the fast preset for at most 20k steps or 9 minutes, then export, evaluation and the gridstats report.
 demo: setup
-	$(VENV)/bin/trajgen generate --out $(DEMO_DIR) --backend physics --shards 10 --per-shard 10 --workers 2 --seed 0
-	$(VENV)/bin/trajgen info $(DEMO_DIR)
+	trajgen generate --out $(DEMO_DIR) --backend physics --shards 16 --per-shard 500 --workers 2 --seed 0 \
+		--name husky-physics-demo
+	scripts/experiment.sh $(DEMO_DIR) $(DEMO_RUN) experiment=demo seed=0
+
+# The study at paper scale (docs/results.md): both 100k-trajectory datasets, the fast preset on each (3 seeds),
+# and the paper preset on the physics data. Every stage skips what is already there; see README for run times.
+REPRO_SEEDS ?= 0 1 2
+reproduce: setup
+	trajgen generate --out data/husky-physics-100k --backend physics --shards 100 --per-shard 1000 --workers 2 --seed 0 \
+		--name husky-physics-100k
+	trajgen generate --out data/husky-kinematic-100k --backend kinematic --shards 100 --per-shard 1000 --seed 0 \
+		--name husky-kinematic-100k
+	for s in $(REPRO_SEEDS); do \
+		scripts/experiment.sh data/husky-physics-100k runs/reproduce/fast-physics-s$$s experiment=fast seed=$$s || exit 1; \
+		scripts/experiment.sh data/husky-kinematic-100k runs/reproduce/fast-kinematic-s$$s experiment=fast seed=$$s || exit 1; \
+	done
+	scripts/experiment.sh data/husky-physics-100k runs/reproduce/paper-physics-s0 experiment=paper seed=0
 
 lint: setup
 	$(VENV)/bin/ruff check packages tests bench

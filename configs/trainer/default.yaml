@@ -9,6 +9,8 @@ strategy: auto
 precision: 32-true
 max_steps: 100000
 max_epochs: -1
+# wall-clock cap as DD:HH:MM:SS (null: none); training stops at whichever of max_steps / max_time comes first
+max_time: null
 val_check_interval: 2000
 check_val_every_n_epoch: null
 limit_val_batches: 8

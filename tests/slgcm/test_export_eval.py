@@ -132,6 +132,9 @@ def test_cli_export_and_eval(trained, dataset_h5, tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "ev" / "decoding_error.csv")))
     assert len(rows) == 20 and rows[0]["beyond_training"] == "0"
     assert "pos_err_cm:" in p.stdout
+    # the checkpoint sits in a run directory with csv/metrics.csv: its training curves are drawn beside
+    assert (tmp_path / "ev" / "training_curves.png").read_bytes()[:4] == b"\x89PNG"
+    assert "training curves:" in p.stdout
 
 
 @pytest.mark.parametrize("args,msg", [

@@ -201,13 +201,29 @@ def report_cmd(
     null: Path = NULL,
     shuffles: int = SHUFFLES,
     seed: int = SEED,
+    figure: Annotated[
+        list[Path] | None,
+        typer.Option("--figure", help="A PNG made elsewhere (training curves, decoding error) to embed; repeatable."),
+    ] = None,
 ):
-    """A self-contained HTML page with the class counts, every figure and the score table."""
+    """A self-contained HTML page: the headline numbers, class counts, every figure and the score table.
+
+    Also writes scores.parquet, summary.json and headline.txt (top gridness, units above the null threshold and
+    their spacing, and the median position decoding error when the file has decoded_positions), and prints the
+    headline.
+    """
 
     def body():
+        import json
+
         from .io import write_table
         from .report import make_figures, write_report
+        from .summary import format_headline, headline
 
+        extras = list(figure or [])
+        for f in extras:
+            if f.suffix.lower() != ".png" or not f.is_file():
+                raise _CliError(f"expected --figure to name an existing .png file, got {str(f)!r}")
         out.mkdir(parents=True, exist_ok=True)
         with _progress() as p:
             data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, null=null,
@@ -215,7 +231,12 @@ def report_cmd(
         write_table(table, out / "scores.parquet")
         figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins,
                             nan_mode=nan_mode)  # fmt: skip
-        print(f"wrote {write_report(data, table, figs, out)}")
+        (x0, x1), (y0, y1) = json.loads(table.schema.metadata[b"gridstats"])["config"]["extent"]
+        summary = headline(table, side_m=min(x1 - x0, y1 - y0), decoded_positions=data["decoded_positions"],
+                           positions=data["positions"])  # fmt: skip
+        path = write_report(data, table, figs, out, summary=summary, extra_figures=extras)
+        print(format_headline(summary))
+        print(f"report: {path}")
 
     _guard(body)
 

@@ -71,7 +71,7 @@ def _stored_member(path, info):
 def _read_npz(path):
     import zipfile
 
-    keys = ("activations", "positions", "headings", "extent", "config")
+    keys = ("activations", "positions", "headings", "decoded_positions", "extent", "config")
     out = {}
     # The activations are the bulk of the file: map them (and any other uncompressed array) straight from
     # disk instead of copying them through zipfile.
@@ -106,7 +106,7 @@ def _read_h5(path):
 
     out = {}
     with h5py.File(path, "r") as f:
-        for key in ("activations", "positions", "headings", "extent"):
+        for key in ("activations", "positions", "headings", "decoded_positions", "extent"):
             if key in f:
                 if not isinstance(f[key], h5py.Dataset):
                     raise GridstatsInputError(
@@ -146,7 +146,7 @@ def _read_parquet(path):
 
     table = pq.read_table(path)
     names = set(table.column_names)
-    out = {k: _column_to_numpy(table[k], k, path) for k in KEYS if k in names}
+    out = {k: _column_to_numpy(table[k], k, path) for k in (*KEYS, "decoded_positions") if k in names}
     if "positions" not in out and {"x", "y"} <= names:
         out["positions"] = np.stack(
             [_column_to_numpy(table["x"], "x", path), _column_to_numpy(table["y"], "y", path)], axis=-1
@@ -176,7 +176,8 @@ def read_activations(path, *, extent=None):
     -------
     data : dict
         ``activations`` (T, U), ``positions`` (T, 2), ``headings`` (T,) or None (samples flattened in
-        order), ``extent`` (or None: then the scorer uses the positions' min and max), ``config`` (dict or
+        order), ``decoded_positions`` (T, 2) or None (a network's position estimate, metres), ``extent``
+        (or None: then the scorer uses the positions' min and max), ``config`` (dict or
         None) and ``path``.
     """
     path = Path(path)
@@ -223,6 +224,14 @@ def read_activations(path, *, extent=None):
                 f"{path}: expected 'headings' of shape {lead} to match 'activations' {act.shape}, got {hd.shape}"
             )
         hd = hd.reshape(-1)
+    decoded = raw.get("decoded_positions")
+    if decoded is not None:
+        decoded = np.asarray(decoded)
+        if decoded.shape != pos.shape:
+            raise GridstatsInputError(
+                f"{path}: expected 'decoded_positions' of shape {pos.shape} like 'positions', got {decoded.shape}"
+            )
+        decoded = decoded.reshape(-1, 2)
     # Reported here by name; the scorer then drops those samples. (Non-finite activations are counted by
     # the binning pass itself, which saves a scan of the largest array.)
     for key, arr in (("positions", pos), ("headings", hd)):
@@ -241,6 +250,7 @@ def read_activations(path, *, extent=None):
         "activations": act.reshape(-1, act.shape[-1]),
         "positions": pos.reshape(-1, 2),
         "headings": hd,
+        "decoded_positions": decoded,
         "extent": ext,
         "config": _parse_config(raw.get("config"), path),
         "path": str(path),

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 
 from .io import write_bytes
 
-__all__ = ["ratemap_grid", "sac_grid", "polar_grid", "save_figure"]
+__all__ = ["ratemap_grid", "sac_grid", "polar_grid", "spacing_histogram", "save_figure"]
 
 
 def _layout(n, ncols, size=2.2, polar=False):
@@ -32,9 +32,7 @@ def _layout(n, ncols, size=2.2, polar=False):
 def _cmap(name):
     from matplotlib import colormaps
 
-    cmap = colormaps[name].copy()
-    cmap.set_bad("white")
-    return cmap
+    return colormaps[name].with_extremes(bad="white")
 
 
 def ratemap_grid(maps, titles, *, extent=None, ncols=4, suptitle=None):
@@ -130,6 +128,31 @@ def polar_grid(tuning, centres, titles, *, ncols=4, suptitle=None):
         ax.tick_params(labelsize=6)
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
+    return fig
+
+
+def spacing_histogram(spacing_all, spacing_above, *, side_m, title=None):
+    """Histogram of grid spacing: all units with a spacing, and those above their gridness null threshold.
+
+    Parameters
+    ----------
+    spacing_all, spacing_above : (K,) float arrays, metres
+        NaN entries are ignored.
+    side_m : float, metres, keyword-only
+        Arena side; marked with a third of it, the largest spacing of a multi-field grid (three periods).
+    """
+    fig = Figure(figsize=(5.5, 3.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    a = np.asarray(spacing_all, dtype=np.float64)
+    b = np.asarray(spacing_above, dtype=np.float64)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    edges = np.linspace(0.0, max(side_m, a.max() if a.size else 0.0, b.max() if b.size else 0.0), 33)
+    ax.hist(a, bins=edges, color="0.8", label=f"all units ({a.size})")
+    ax.hist(b, bins=edges, color="C0", label=f"above the gridness null ({b.size})")
+    ax.axvline(side_m / 3, color="k", ls="--", lw=0.8, label="a third of the side")
+    ax.set(xlabel="grid spacing (m)", ylabel="units", title=title or "Autocorrelogram spacing")
+    ax.legend(fontsize=8)
     return fig
 
 

@@ -55,7 +55,8 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
     figures : dict
         Figure name -> list of written paths: ``grid_ratemaps`` and ``grid_sacs`` (top units by 60-degree
         gridness, the paper's Figures 10 and 11), ``border_ratemaps`` (top by border score) and
-        ``hd_polar`` (top by resultant length, when headings are present). Units of the figure's class
+        ``hd_polar`` (top by resultant length, when headings are present) and ``spacing_histogram`` (all
+        units, and those above their gridness null). Units of the figure's class
         come first, best first; the rest of the panels go to the best of the other units. Empty when no
         unit has a finite score to rank by (all-NaN or constant input).
     """
@@ -92,6 +93,12 @@ def _make_figures(data, table, top, out_dir, bins, sigma, hd_bins, nan_mode):
             titles = [f"u{u} {cls[u]}\nR {col['mvl'][u]:.2f} at {round(col['preferred_direction'][u]) % 360}°" for u in idx]
             fig = plots.polar_grid(h["tuning"], h["bin_centres"], titles, suptitle="Head-direction tuning, top units")
             out["hd_polar"] = plots.save_figure(fig, out_dir / "hd_polar")
+    if np.isfinite(col["spacing"]).any():
+        with np.errstate(invalid="ignore"):
+            above = col["score_60"] >= col["grid_threshold"]
+        side = float(min(ext[0][1] - ext[0][0], ext[1][1] - ext[1][0]))
+        fig = plots.spacing_histogram(col["spacing"], col["spacing"][above], side_m=side)
+        out["spacing_histogram"] = plots.save_figure(fig, out_dir / "spacing_histogram")
     return out
 
 
@@ -105,16 +112,41 @@ def _fmt(v):
     return html.escape(str(v))
 
 
-def write_report(data, table, figures, out_dir):
-    """Write ``report.html`` into ``out_dir``: summary, class counts, every figure (embedded), the table.
+def _img(path, title, link=""):
+    b64 = base64.b64encode(Path(path).read_bytes()).decode()
+    return f"<h2>{html.escape(title)}{link}</h2><img src='data:image/png;base64,{b64}'>"
+
+
+def write_report(data, table, figures, out_dir, *, summary=None, extra_figures=()):
+    """Write ``report.html`` into ``out_dir``: headline, class counts, every figure (embedded), the table.
+
+    Parameters
+    ----------
+    data, table, figures
+        As for :func:`make_figures` and its result.
+    out_dir : path
+        Existing directory.
+    summary : dict, optional, keyword-only
+        From :func:`gridstats.summary.headline`; shown first, and also written as ``summary.json`` and
+        ``headline.txt`` beside the report.
+    extra_figures : sequence of paths to PNG files, keyword-only
+        Figures made elsewhere (training curves, decoding error), embedded under their file names.
 
     Returns
     -------
     path : Path
     """
+    from .summary import format_headline
+
     meta = json.loads(table.schema.metadata[METADATA_KEY])
     classes = table["class"].to_pylist()
     counts = {c: classes.count(c) for c in ("grid", "border", "head-direction", "none")}
+    head = []
+    if summary is not None:
+        text = format_headline(summary)
+        write_bytes((json.dumps(summary, indent=1) + "\n").encode(), Path(out_dir) / "summary.json")
+        write_bytes((text + "\n").encode(), Path(out_dir) / "headline.txt")
+        head = ["<h2>Headline</h2><ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in text.splitlines()) + "</ul>"]
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'><title>gridstats report</title>",
         "<style>body{font-family:sans-serif;margin:2em;max-width:1200px}table{border-collapse:collapse;"
@@ -123,14 +155,15 @@ def write_report(data, table, figures, out_dir):
         f"<h1>gridstats report: {html.escape(Path(data['path']).name)}</h1>",
         f"<p>{meta['config']['n_units']} units, {meta['config']['n_samples']} samples, "
         f"{meta['config']['bins'][0]}×{meta['config']['bins'][1]} bins over extent {meta['config']['extent']} m.</p>",
+        *head,
         "<h2>Classes</h2><ul>" + "".join(f"<li>{k}: {v}</li>" for k, v in counts.items()) + "</ul>",
     ]
     for name, paths in figures.items():
         png = next(p for p in paths if str(p).endswith(".png"))
-        b64 = base64.b64encode(Path(png).read_bytes()).decode()
         pdf = next((p for p in paths if str(p).endswith(".pdf")), None)
-        link = f" (<a href='{Path(pdf).name}'>PDF</a>)" if pdf else ""
-        parts.append(f"<h2>{html.escape(name.replace('_', ' '))}{link}</h2><img src='data:image/png;base64,{b64}'>")
+        parts.append(_img(png, name.replace("_", " "), f" (<a href='{Path(pdf).name}'>PDF</a>)" if pdf else ""))
+    for path in extra_figures:
+        parts.append(_img(path, Path(path).stem.replace("_", " ")))
     cols = [c for c in _COLUMNS if c in table.column_names]
     rows = table.select(cols).to_pylist()
     parts.append("<h2>Scores</h2><table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>")

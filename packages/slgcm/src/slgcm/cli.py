@@ -53,8 +53,14 @@ def evaluate(
     out: Annotated[Path, typer.Option("--out", help="directory for decoding_error.csv/.png")] = Path("eval"),
     batch_size: Annotated[int, typer.Option("--batch-size")] = 500,
     max_trajectories: Annotated[int | None, typer.Option("--max-trajectories")] = None,
+    metrics: Annotated[
+        Path | None,
+        typer.Option("--metrics", help="training log to plot as training_curves.png; default: the checkpoint's "
+                     "run directory's csv/metrics.csv, when there is one"),
+    ] = None,
 ) -> None:
-    """Path-integration accuracy: decoding error versus time step (a table and a plot)."""
+    """Path-integration accuracy: decoding error versus time step (a table and a plot), and the training curves."""
+    from slgcm.curves import metrics_beside, plot_training_curves, read_metrics
     from slgcm.evaluate import evaluate as run_eval
     from slgcm.evaluate import plot_errors, write_table
 
@@ -63,6 +69,8 @@ def evaluate(
         out.mkdir(parents=True, exist_ok=True)
         table = write_table(result, out / "decoding_error.csv")
         plot = plot_errors(result, out / "decoding_error.png")
+        log = metrics or metrics_beside(ckpt)
+        curves = plot_training_curves(read_metrics(log), out / "training_curves.png") if log else None
     except (SlgcmError, OSError) as exc:
         _fail("slgcm-eval", exc)
     T = len(result.pos_err_cm)
@@ -72,6 +80,8 @@ def evaluate(
     for k, v in result.summary().items():
         print(f"{k}: {v:.2f}")
     print(f"table: {table}" + (f"  plot: {plot}" if plot else "  (install matplotlib for the plot)"))
+    if curves:
+        print(f"training curves: {curves}")
 
 
 def export_main() -> None:

@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# One slgcm experiment, end to end and resumable: train -> export -> evaluate -> score and report.
+#
+#   scripts/experiment.sh DATASET_DIR RUN_DIR [HYDRA_OVERRIDE ...]
+#
+# Every stage is a plain call of a package's CLI (printed before it runs), so each can be run by hand. A stage is
+# skipped when its output is newer than its input, and training continues from RUN_DIR/checkpoints/last.ckpt when
+# one exists, so an interrupted or repeated call picks up where it stopped. Environment:
+#   N_SCORE   eval trajectories exported and scored (default 1000; also the untrained-network snapshot's size)
+#   SHUFFLES  circular-shift shuffles per unit for the null thresholds (default 20)
+#   BIN       directory holding the console scripts (default: the one of `slgcm-train` on PATH)
+set -euo pipefail
+
+if [[ $# -lt 2 || "$1" == -h || "$1" == --help ]]; then
+  sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'
+  exit 2
+fi
+data=$1 run=$2
+shift 2
+N_SCORE=${N_SCORE:-1000}
+SHUFFLES=${SHUFFLES:-20}
+BIN=${BIN:-$(dirname "$(command -v slgcm-train || echo .venv/bin/slgcm-train)")}
+if [[ ! -f "$data/manifest.json" ]]; then
+  echo "experiment.sh: error: expected a trajgen dataset (manifest.json) in $data, got none; run trajgen generate first" >&2
+  exit 2
+fi
+
+say() { printf '\n== %s\n' "$*"; }
+run() { printf '$ %s\n' "$*"; "$@"; }
+newer() { [[ -e "$1" && ( ! -e "$2" || "$1" -nt "$2" ) ]]; }  # $1 exists and is newer than $2 (or $2 is missing)
+
+ckpt=$run/checkpoints/last.ckpt
+# The untrained network (step 0) is the null that gridstats compares every unit against, so always snapshot it.
+overrides=(data.root="$data" hydra.run.dir="$run" callbacks.activation_snapshots.n_trajectories="$N_SCORE" "$@")
+if [[ ! " ${overrides[*]} " =~ " callbacks.activation_snapshots.every_n_steps=" ]]; then
+  overrides+=(callbacks.activation_snapshots.every_n_steps=1000000000)
+fi
+marker=$run/.trained
+if [[ -f "$marker" && "$(cat "$marker")" == "${overrides[*]}" && -f "$ckpt" ]]; then
+  say "train: done already ($ckpt)"
+else
+  say "train"
+  resume=()
+  [[ -f "$ckpt" ]] && resume=(ckpt_path="$ckpt")
+  run "$BIN/slgcm-train" "${overrides[@]}" "${resume[@]}"
+  printf '%s' "${overrides[*]}" > "$marker"
+fi
+
+if newer "$ckpt" "$run/acts.h5"; then
+  say "export"
+  run "$BIN/slgcm-export" "$ckpt" --data "$data" --split eval --max-trajectories "$N_SCORE" --out "$run/acts.h5"
+else say "export: up to date ($run/acts.h5)"; fi
+
+if newer "$ckpt" "$run/eval/decoding_error.csv"; then
+  say "evaluate"
+  run "$BIN/slgcm-eval" "$ckpt" --data "$data" --split eval --max-trajectories "$N_SCORE" --out "$run/eval"
+else say "evaluate: up to date ($run/eval)"; fi
+
+if newer "$run/acts.h5" "$run/report/report.html"; then
+  say "score and report"
+  extra=()
+  null=$run/snapshots/step_00000000.npz
+  [[ -f "$null" ]] && extra+=(--null "$null")
+  for f in "$run/eval/training_curves.png" "$run/eval/decoding_error.png"; do [[ -f "$f" ]] && extra+=(--figure "$f"); done
+  run "$BIN/gridstats" report "$run/acts.h5" --out "$run/report" --shuffles "$SHUFFLES" "${extra[@]}"
+else
+  say "score and report: up to date"
+  cat "$run/report/headline.txt" 2>/dev/null || true
+fi

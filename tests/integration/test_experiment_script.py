@@ -1,0 +1,86 @@
+"""scripts/experiment.sh: the resumable train → export → evaluate → report chain behind `make demo`."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "scripts" / "experiment.sh"
+BIN = Path(sys.executable).parent
+ENV = dict(os.environ, OMP_NUM_THREADS="1", BIN=str(BIN), N_SCORE="6", SHUFFLES="2")
+pytestmark = pytest.mark.xdist_group("experiment_script")
+
+
+def sh(*args, cwd):
+    p = subprocess.run([str(SCRIPT), *map(str, args)], capture_output=True, text=True, env=ENV, cwd=cwd, timeout=600)
+    return p
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    root = tmp_path_factory.mktemp("experiment")
+    data = root / "data"
+    p = subprocess.run([str(BIN / "trajgen"), "generate", "--out", str(data), "--backend", "kinematic", "--shards", "4",
+                        "--per-shard", "6", "--steps", "20", "--seed", "1", "-q"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    run = root / "run"
+    first = sh(data, run, "experiment=smoke", "trainer.max_steps=10", cwd=root)
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    return {"root": root, "data": data, "run": run, "first": first}
+
+
+def test_every_stage_writes_its_output(done):
+    run = done["run"]
+    for f in ("checkpoints/last.ckpt", "acts.h5", "eval/decoding_error.csv", "eval/training_curves.png",
+              "report/report.html", "report/scores.parquet", "report/summary.json", "report/headline.txt",
+              "snapshots/step_00000000.npz"):
+        assert (run / f).is_file(), f
+    out = done["first"].stdout
+    # each stage is printed as the package CLI call a user could run by hand
+    for tool in ("slgcm-train", "slgcm-export", "slgcm-eval", "gridstats report"):
+        assert f"{tool} " in out
+    assert out.rstrip().endswith(f"report: {run}/report/report.html")
+
+
+def test_headline_agrees_with_the_files_it_summarises(done):
+    run = done["run"]
+    s = json.loads((run / "report" / "summary.json").read_text())
+    t = pq.read_table(run / "report" / "scores.parquet")
+    s60, bar = np.asarray(t["score_60"]), np.asarray(t["grid_threshold"])
+    assert s["n_units"] == 32 and s["n_above_null_grid"] == int((s60 >= bar).sum())
+    # the untrained network (step-0 snapshot) is the null file; 2 shuffles as asked
+    assert s["null_file"].endswith("snapshots/step_00000000.npz") and s["n_shuffles"] == 2
+    with h5py.File(run / "acts.h5") as f:
+        assert f["activations"].shape[0] == 6  # N_SCORE trajectories
+        err = np.linalg.norm(f["decoded_positions"][()] - f["positions"][()], axis=-1) * 100
+    assert s["median_decoding_error_cm"] == pytest.approx(float(np.median(err)), rel=1e-5)
+
+
+def test_rerun_skips_finished_stages_and_longer_training_resumes(done):
+    run, data, root = done["run"], done["data"], done["root"]
+    before = {f: (run / f).stat().st_mtime_ns for f in ("checkpoints/last.ckpt", "acts.h5", "report/report.html")}
+    again = sh(data, run, "experiment=smoke", "trainer.max_steps=10", cwd=root)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "train: done already" in again.stdout and "export: up to date" in again.stdout
+    assert "slgcm-train " not in again.stdout
+    assert {f: (run / f).stat().st_mtime_ns for f in before} == before
+    assert "top 60° gridness" in again.stdout  # the headline is shown again
+    longer = sh(data, run, "experiment=smoke", "trainer.max_steps=14", cwd=root)
+    assert longer.returncode == 0, longer.stderr[-2000:]
+    assert "ckpt_path=" in longer.stdout  # continued from last.ckpt, not restarted
+    import torch
+
+    assert torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 14
+    assert (run / "acts.h5").stat().st_mtime_ns > before["acts.h5"]
+
+
+def test_missing_dataset_is_one_line(tmp_path):
+    p = sh(tmp_path / "nothing", tmp_path / "run", cwd=tmp_path)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "run trajgen generate first" in p.stderr
