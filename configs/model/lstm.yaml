@@ -16,6 +16,10 @@ weight_decay: 0.0
 decayed: [bottleneck.weight, pc_head.weight, hd_head.weight]
 # Gaussian noise std added to [v, sin, cos] inputs during training (robustness experiments)
 input_noise_std: [0.0, 0.0, 0.0]
+# weights of the place and head-direction cross-entropies in the loss (DeepMind: 1, 1); DoS targets need a larger
+# place weight: they allow only ~0.1 nats of gain over their marginal (docs/slgcm.md)
+pc_loss_weight: 1.0
+hd_loss_weight: 1.0
 # decoded position = mean centre of the k most probable place cells (Sorscher: 3)
 decode_k: 3
 scheduler_interval: step

@@ -89,3 +89,24 @@ def test_tf_rmsprop_with_value_clipping_steps_like_scaled_sign():
 def test_tf_rmsprop_bad_hyperparameters():
     with pytest.raises(ConfigError, match="expected lr > 0"):
         TFRMSProp([torch.nn.Parameter(torch.zeros(1))], lr=0.0)
+
+
+def test_loss_weights_scale_each_term_by_hand():
+    from slgcm.ensembles import HeadDirectionCells, PlaceCells
+    from slgcm.module import GridCellModule
+
+    torch.manual_seed(0)
+    place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
+    hd = HeadDirectionCells(4, 20.0, seed=0)
+    net = GridCellNet(8, 4, hidden_size=6, bottleneck_size=5)
+    batch = {"ego_vel": torch.randn(2, 3, 3), "init_pos": torch.rand(2, 2) - 0.5, "init_hd": torch.zeros(2),
+             "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
+    m = GridCellModule(net, place, hd, optimizer=None, weight_decay=1e-3, pc_loss_weight=2.0, hd_loss_weight=0.5)
+    m.eval()
+    terms = m.losses(batch, m(batch))
+    want = 2.0 * terms["loss_pc"] + 0.5 * terms["loss_hd"] + terms["l2"]
+    assert terms["loss"].item() == pytest.approx(want.item(), rel=1e-6)
+    assert terms["loss_pc"].item() == pytest.approx(
+        soft_cross_entropy(m(batch).pc_logits, place.code(batch["target_pos"])).item(), rel=1e-6)
+    with pytest.raises(ConfigError, match="pc_loss_weight"):
+        GridCellModule(net, place, hd, optimizer=None, pc_loss_weight=-1.0)

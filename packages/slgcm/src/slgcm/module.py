@@ -9,6 +9,7 @@ import lightning as L
 import torch
 
 from slgcm.ensembles import HeadDirectionCells, PlaceCells
+from slgcm.errors import ConfigError
 from slgcm.loss import DEFAULT_DECAYED, l2_penalty, soft_cross_entropy
 from slgcm.model import GridCellNet, NetOutput
 
@@ -40,6 +41,10 @@ class GridCellModule(L.LightningModule):
         Standard deviation of Gaussian noise added to each input component during training only.
     decode_k : int
         The decoded position is the mean of the centres of the ``decode_k`` most probable place cells.
+    pc_loss_weight, hd_loss_weight : float
+        Weights of the place and head-direction cross-entropies in the loss (DeepMind: 1 and 1). Difference-of-
+        softmaxes targets are nearly uniform (a network can gain only about 0.1 nats over their marginal), so
+        their place term is dwarfed by the head-direction term unless it is weighted up.
     scheduler_interval : {"step", "epoch"}
     run_config : dict or None
         Resolved run configuration, stored in every checkpoint (``checkpoint["slgcm"]``) for export.
@@ -48,8 +53,13 @@ class GridCellModule(L.LightningModule):
     def __init__(self, net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, optimizer: Callable,
                  scheduler: Callable | None = None, weight_decay: float = 0.0,
                  decayed: Sequence[str] = DEFAULT_DECAYED, input_noise_std: Sequence[float] = (0.0, 0.0, 0.0),
-                 decode_k: int = 3, scheduler_interval: str = "step", run_config: dict | None = None):
+                 decode_k: int = 3, scheduler_interval: str = "step", run_config: dict | None = None,
+                 pc_loss_weight: float = 1.0, hd_loss_weight: float = 1.0):
         super().__init__()
+        for name, w in (("pc_loss_weight", pc_loss_weight), ("hd_loss_weight", hd_loss_weight)):
+            if not (math.isfinite(float(w)) and float(w) >= 0):
+                raise ConfigError(f"expected model.{name} to be a finite number >= 0, got {w!r}")
+        self.pc_loss_weight, self.hd_loss_weight = float(pc_loss_weight), float(hd_loss_weight)
         self.net, self.place, self.hd = net, place, hd
         self.optimizer_fn, self.scheduler_fn, self.scheduler_interval = optimizer, scheduler, scheduler_interval
         self.weight_decay, self.decayed, self.decode_k = float(weight_decay), tuple(decayed), int(decode_k)
@@ -64,11 +74,13 @@ class GridCellModule(L.LightningModule):
         return self.net(vel, self.place.code(batch["init_pos"]), self.hd.code(batch["init_hd"]))
 
     def losses(self, batch: dict[str, torch.Tensor], out: NetOutput) -> dict[str, torch.Tensor]:
-        """Place, head-direction and L2 terms, and their sum ``loss`` (nats, mean over batch and time)."""
+        """Place, head-direction and L2 terms (nats, mean over batch and time) and ``loss`` =
+        ``pc_loss_weight · loss_pc + hd_loss_weight · loss_hd + l2``."""
         loss_pc = soft_cross_entropy(out.pc_logits, self.place.code(batch["target_pos"]))
         loss_hd = soft_cross_entropy(out.hd_logits, self.hd.code(batch["target_hd"]))
         l2 = l2_penalty(self.net, self.weight_decay, self.decayed)
-        return {"loss": loss_pc + loss_hd + l2, "loss_pc": loss_pc, "loss_hd": loss_hd, "l2": l2}
+        loss = self.pc_loss_weight * loss_pc + self.hd_loss_weight * loss_hd + l2
+        return {"loss": loss, "loss_pc": loss_pc, "loss_hd": loss_hd, "l2": l2}
 
     @torch.no_grad()
     def decode(self, out: NetOutput) -> tuple[torch.Tensor, torch.Tensor]:
