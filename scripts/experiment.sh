@@ -66,4 +66,5 @@ if newer "$run/acts.h5" "$run/report/report.html"; then
 else
   say "score and report: up to date"
   cat "$run/report/headline.txt" 2>/dev/null || true
+  echo "report: $run/report/report.html"
 fi

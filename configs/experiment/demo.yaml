@@ -1,7 +1,9 @@
 # @package _global_
 # What `make demo` trains: the fast preset (see fast.yaml) on the small physics dataset `make demo` generates,
-# bounded both in steps (reproducible) and in wall time (so the demo ends in time on a slow machine; the run
-# records where it stopped). Snapshots every 5000 steps give a short gridness-versus-training-time curve.
+# bounded both in steps (reproducible: 16k steps take about 7 min on 2 idle cores) and in wall time (so the demo
+# ends in time on a slower machine; the checkpoint records where it stopped). Run by hand, it snapshots every
+# 4000 steps for a short gridness-versus-training-time curve (scripts/gridness_curve.py); `make demo` goes through
+# scripts/experiment.sh, which snapshots the untrained network only, as the null.
 defaults:
   - fast
   - _self_
@@ -9,10 +11,10 @@ defaults:
 data:
   root: data/demo
 trainer:
-  max_steps: 20000
-  max_time: "00:00:09:00"
+  max_steps: 16000
+  max_time: "00:00:08:00"
   val_check_interval: 1000
 callbacks:
   activation_snapshots:
-    every_n_steps: 5000
+    every_n_steps: 4000
     n_trajectories: 1000

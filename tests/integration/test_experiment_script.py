@@ -63,6 +63,28 @@ def test_headline_agrees_with_the_files_it_summarises(done):
     assert s["median_decoding_error_cm"] == pytest.approx(float(np.median(err)), rel=1e-5)
 
 
+def test_results_table_reports_the_run_s_own_numbers(done):
+    run = done["run"]
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "results_table.py"), str(run), str(done["root"])],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    header, _, mine, unfinished = p.stdout.strip().splitlines()
+    cells = [c.strip() for c in mine.strip("|").split("|")]
+    s = json.loads((run / "report" / "summary.json").read_text())
+    import torch
+
+    steps = torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)["global_step"]
+    assert cells[:4] == ["run", f"{steps:,}", f"{s['top_score_60']:.2f}",
+                         f"{s['n_above_null_grid']} ({100 * s['frac_above_null_grid']:.1f}%)"]
+    with open(run / "eval" / "decoding_error.csv") as f:
+        first = float(f.readlines()[1].split(",")[1])
+    assert cells[-1].split(" / ")[0] == f"{first:.0f}"
+    assert "not finished" in unfinished  # a directory without a report is listed, not skipped
+    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "results_table.py"), str(run / "nope")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+
+
 def test_rerun_skips_finished_stages_and_longer_training_resumes(done):
     run, data, root = done["run"], done["data"], done["root"]
     before = {f: (run / f).stat().st_mtime_ns for f in ("checkpoints/last.ckpt", "acts.h5", "report/report.html")}
@@ -72,6 +94,7 @@ def test_rerun_skips_finished_stages_and_longer_training_resumes(done):
     assert "slgcm-train " not in again.stdout
     assert {f: (run / f).stat().st_mtime_ns for f in before} == before
     assert "top 60° gridness" in again.stdout  # the headline is shown again
+    assert again.stdout.rstrip().endswith(f"report: {run}/report/report.html")
     longer = sh(data, run, "experiment=smoke", "trainer.max_steps=14", cwd=root)
     assert longer.returncode == 0, longer.stderr[-2000:]
     assert "ckpt_path=" in longer.stdout  # continued from last.ckpt, not restarted

@@ -1,0 +1,76 @@
+#!/usr/bin/env python
+"""Print the headline numbers of finished experiment runs as one Markdown table (the tables of docs/results.md).
+
+    python scripts/results_table.py RUN_DIR [RUN_DIR ...]
+
+Each RUN_DIR is one ``scripts/experiment.sh`` run: the table reads ``report/summary.json`` (gridstats' headline),
+``eval/decoding_error.csv`` (slgcm-eval) and the step count of ``checkpoints/last.ckpt``. A run that has not got
+as far as its report is listed with the reason instead of numbers.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+COLUMNS = (
+    "run", "steps", "top 60°", "above null (of 256)", "median spacing m (of side)", "classified grid",
+    "border above null", "HD above null", "decoding median cm", "decoding error at t=0 / 50 / 99 cm",
+)  # fmt: skip
+
+
+def _steps(run: Path) -> str:
+    try:
+        import torch
+    except ImportError:  # the table is still useful without the step count
+        return "?"
+    ckpt = torch.load(run / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    return f"{int(ckpt['global_step']):,}"
+
+
+def _error_by_step(run: Path) -> str:
+    with open(run / "eval" / "decoding_error.csv", newline="") as f:
+        rows = {int(r["step"]): float(r["pos_err_cm"]) for r in csv.DictReader(f)}
+    last = max(rows)
+    return " / ".join(f"{rows[s]:.0f}" for s in (0, min(50, last), last))
+
+
+def row(run: Path) -> list[str]:
+    """One table row for a run directory."""
+    summary = run / "report" / "summary.json"
+    if not summary.is_file():
+        return [run.name, "not finished: no report/summary.json"] + [""] * (len(COLUMNS) - 2)
+    s = json.loads(summary.read_text())
+    return [
+        run.name,
+        _steps(run),
+        f"{s['top_score_60']:.2f}",
+        f"{s['n_above_null_grid']} ({100 * s['frac_above_null_grid']:.1f}%)",
+        f"{s['median_spacing_above_null_m']:.2f} ({s['median_spacing_above_null_frac']:.2f})",
+        str(s["n_grid"]),
+        str(s["n_above_null_border"]),
+        str(s["n_above_null_hd"]),
+        f"{s['median_decoding_error_cm']:.1f}",
+        _error_by_step(run),
+    ]
+
+
+def main(argv: list[str]) -> int:
+    if not argv or argv[0] in ("-h", "--help"):
+        print(__doc__.strip())
+        return 2
+    missing = [a for a in argv if not Path(a).is_dir()]
+    if missing:
+        print(f"results_table: error: expected run directories, got {', '.join(missing)}", file=sys.stderr)
+        return 2
+    print("| " + " | ".join(COLUMNS) + " |")
+    print("|" + "---|" * len(COLUMNS))
+    for a in argv:
+        print("| " + " | ".join(row(Path(a))) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
