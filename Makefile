@@ -47,7 +47,7 @@ REPRO_SEEDS ?= 0 1 2
 reproduce: setup
 	trajgen generate --out data/husky-physics-100k --backend physics --shards 100 --per-shard 1000 --workers 2 --seed 0 \
 		--name husky-physics-100k
-	trajgen generate --out data/husky-kinematic-100k --backend kinematic --shards 100 --per-shard 1000 --seed 0 \
+	trajgen generate --out data/husky-kinematic-100k --backend kinematic --shards 100 --per-shard 1000 --workers 2 --seed 0 \
 		--name husky-kinematic-100k
 	for s in $(REPRO_SEEDS); do \
 		scripts/experiment.sh data/husky-physics-100k runs/reproduce/fast-physics-s$$s experiment=fast seed=$$s || exit 1; \

@@ -85,6 +85,18 @@ def test_results_table_reports_the_run_s_own_numbers(done):
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
 
 
+def test_compare_runs_draws_a_figure_and_refuses_a_run_without_evaluation(done, tmp_path):
+    script, run = str(ROOT / "scripts" / "compare_runs.py"), done["run"]
+    out = tmp_path / "cmp.png"
+    p = subprocess.run([sys.executable, script, "--out", str(out), f"{run}=smoke", str(run)], capture_output=True,
+                       text=True)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 5000
+    bad = subprocess.run([sys.executable, script, "--out", str(out), str(done["root"])], capture_output=True,
+                         text=True)  # fmt: skip
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "decoding_error.csv" in bad.stderr
+
+
 def test_rerun_skips_finished_stages_and_longer_training_resumes(done):
     run, data, root = done["run"], done["data"], done["root"]
     before = {f: (run / f).stat().st_mtime_ns for f in ("checkpoints/last.ckpt", "acts.h5", "report/report.html")}

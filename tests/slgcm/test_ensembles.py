@@ -109,3 +109,16 @@ def test_seed_none_rejected_and_seed_zero_works():
     with pytest.raises(ConfigError, match="seed"):
         HeadDirectionCells(12, 20.0, seed=None)
     assert HeadDirectionCells(12, 20.0, seed=0).seed == 0
+
+
+def test_dos_narrower_than_the_centre_spacing_is_refused_not_nan():
+    # 256 cells in a 6.4 m square are 0.4 m apart; at sigma 0.029 m (the fast preset's Gaussian width) centre and
+    # surround softmaxes are both the nearest cell in float32, so the DoS target would be 0/0.
+    square = [[-3.2, 3.2], [-3.2, 3.2]]
+    raw = PlaceCells(256, 0.029, square, seed=0)  # the same width as a plain softmax is fine
+    assert torch.isfinite(raw.code(torch.zeros(1, 2))).all()
+    with pytest.raises(ConfigError, match="too narrow for 256 cells in a 6.4 m arena"):
+        PlaceCells(256, 0.029, square, seed=0, targets="dos")
+    ok = PlaceCells(512, 0.35, square, seed=0, targets="dos")  # the dos preset's width scaled to 6.4 m
+    code = ok.code(torch.rand(50, 2) * 6.4 - 3.2)
+    assert torch.isfinite(code).all() and torch.allclose(code.sum(-1), torch.ones(50), atol=1e-5)

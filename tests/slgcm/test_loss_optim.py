@@ -110,3 +110,20 @@ def test_loss_weights_scale_each_term_by_hand():
         soft_cross_entropy(m(batch).pc_logits, place.code(batch["target_pos"])).item(), rel=1e-6)
     with pytest.raises(ConfigError, match="pc_loss_weight"):
         GridCellModule(net, place, hd, optimizer=None, pc_loss_weight=-1.0)
+
+
+def test_a_nan_loss_stops_training_with_a_clear_error():
+    from slgcm.ensembles import HeadDirectionCells, PlaceCells
+    from slgcm.errors import TrainingError
+    from slgcm.module import GridCellModule
+
+    torch.manual_seed(0)
+    place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
+    net = GridCellNet(8, 4, hidden_size=6, bottleneck_size=5)
+    m = GridCellModule(net, place, HeadDirectionCells(4, 20.0, seed=0), optimizer=None)
+    batch = {"ego_vel": torch.randn(2, 3, 3), "init_pos": torch.rand(2, 2) - 0.5, "init_hd": torch.zeros(2),
+             "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
+    assert torch.isfinite(m.training_step(batch, 0))  # a finite loss passes
+    batch["ego_vel"][0, 1, 0] = float("nan")  # one bad input sample poisons the loss
+    with pytest.raises(TrainingError, match="expected a finite loss, got nan"):
+        m.training_step(batch, 0)

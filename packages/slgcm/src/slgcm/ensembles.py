@@ -72,6 +72,23 @@ class PlaceCells(nn.Module):
         centres = extent[:, 0] + u * (extent[:, 1] - extent[:, 0])
         self.register_buffer("centres", torch.as_tensor(centres, dtype=torch.float32))
         self.register_buffer("extent", torch.as_tensor(extent, dtype=torch.float32))
+        if targets == "dos":
+            self._check_dos(side)
+
+    def _check_dos(self, side: float) -> None:
+        # Narrower than the centre spacing, the centre and surround softmaxes are both the nearest cell in float32,
+        # their difference is 0 everywhere and the renormalised target 0/0 = NaN (a silent NaN loss otherwise).
+        g = torch.linspace(0.0, 1.0, 24)
+        lo, hi = self.extent[:, 0], self.extent[:, 1]
+        probe = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2) * (hi - lo) + lo
+        if not torch.isfinite(self.code(probe)).all():
+            raise ConfigError(
+                f"expected difference-of-softmaxes targets with a centre-surround profile, got sigma_m = "
+                f"{self.sigma_m:.3g} m, too narrow for {self.n_cells} cells in a {side:g} m arena (centre and "
+                f"surround are both the nearest cell, so the target is 0/0); use a wider field, at least about "
+                f"{0.5 * side / np.sqrt(self.n_cells):.2f} m (e.g. cells.place.sigma_m=0.12 "
+                f"cells.place.sigma_ref_side_m=2.2), or cells.place.targets=softmax"
+            )
 
     def sq_dist(self, pos: torch.Tensor) -> torch.Tensor:
         """Squared distances (m²) of shape (..., N) from positions (..., 2) to every centre.

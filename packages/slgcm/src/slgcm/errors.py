@@ -6,7 +6,7 @@ line and exit non-zero without a traceback.
 
 from __future__ import annotations
 
-__all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError"]
+__all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError", "TrainingError"]
 
 
 class SlgcmError(Exception):
@@ -23,3 +23,7 @@ class ConfigError(SlgcmError):
 
 class CheckpointError(SlgcmError):
     """A checkpoint cannot be read or was not written by slgcm."""
+
+
+class TrainingError(SlgcmError):
+    """Training went wrong in a way the configuration can fix (e.g. the loss became NaN or infinite)."""

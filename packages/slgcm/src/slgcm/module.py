@@ -9,7 +9,7 @@ import lightning as L
 import torch
 
 from slgcm.ensembles import HeadDirectionCells, PlaceCells
-from slgcm.errors import ConfigError
+from slgcm.errors import ConfigError, TrainingError
 from slgcm.loss import DEFAULT_DECAYED, l2_penalty, soft_cross_entropy
 from slgcm.model import GridCellNet, NetOutput
 
@@ -93,6 +93,13 @@ class GridCellModule(L.LightningModule):
     def training_step(self, batch, batch_idx):
         terms = self.losses(batch, self(batch))
         trainer = self._trainer
+        if not torch.isfinite(terms["loss"]):  # stop at once: every later step and checkpoint would be NaN too
+            step = trainer.global_step if trainer is not None else "?"
+            raise TrainingError(
+                f"expected a finite loss, got {terms['loss'].item()} at step {step} (place {terms['loss_pc'].item()}, "
+                f"head direction {terms['loss_hd'].item()}); lower optim.lr, clip the gradients "
+                f"(trainer.gradient_clip_val) or check the cell targets (cells.*)"
+            )
         # Lightning's log_dict costs ~1 ms per call on a CPU, and its loggers only write the steps where
         # (step + 1) % log_every_n_steps == 0, so the other steps need not log at all.
         if trainer is None or (trainer.global_step + 1) % max(1, trainer.log_every_n_steps) == 0:
