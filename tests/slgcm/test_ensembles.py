@@ -122,3 +122,28 @@ def test_dos_narrower_than_the_centre_spacing_is_refused_not_nan():
     ok = PlaceCells(512, 0.35, square, seed=0, targets="dos")  # the dos preset's width scaled to 6.4 m
     code = ok.code(torch.rand(50, 2) * 6.4 - 3.2)
     assert torch.isfinite(code).all() and torch.allclose(code.sum(-1), torch.ones(50), atol=1e-5)
+
+
+def _script(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_target_information_against_hand_values():
+    learnable_nats = _script("target_information").learnable_nats
+    square = [[-2.0, 2.0], [-2.0, 2.0]]
+    x = torch.rand(40000, 2, generator=torch.Generator().manual_seed(0)) * 4 - 2
+    # two cells at (±1, 0): one-hot targets split the square in halves, so 1 bit = ln 2 nats is learnable
+    pc = PlaceCells(2, 0.1, square, seed=0, targets="onehot")
+    pc.centres.copy_(torch.tensor([[-1.0, 0.0], [1.0, 0.0]]))
+    hm, ht, mi = learnable_nats(pc, x)
+    assert ht == 0 and hm == pytest.approx(math.log(2), abs=1e-3) and mi == pytest.approx(math.log(2), abs=1e-3)
+    # fields far wider than the arena make every target the same: nothing to learn
+    wide = PlaceCells(16, 100.0, square, seed=0)
+    assert learnable_nats(wide, x)[2] == pytest.approx(0.0, abs=1e-6)

@@ -112,6 +112,7 @@ def test_loss_weights_scale_each_term_by_hand():
         GridCellModule(net, place, hd, optimizer=None, pc_loss_weight=-1.0)
 
 
+@pytest.mark.filterwarnings("ignore:You are trying to `self.log")  # no Trainer here, on purpose
 def test_a_nan_loss_stops_training_with_a_clear_error():
     from slgcm.ensembles import HeadDirectionCells, PlaceCells
     from slgcm.errors import TrainingError
