@@ -37,6 +37,13 @@ def _error_by_step(run: Path) -> str:
     return " / ".join(f"{rows[s]:.0f}" for s in (0, min(50, last), last))
 
 
+def _spacing(s: dict) -> str:
+    m = s["median_spacing_above_null_m"]
+    if m is None or m != m:  # no unit above the null: no spacing to report
+        return "—"
+    return f"{m:.2f} ({s['median_spacing_above_null_frac']:.2f})"
+
+
 def row(run: Path) -> list[str]:
     """One table row for a run directory."""
     summary = run / "report" / "summary.json"
@@ -48,7 +55,7 @@ def row(run: Path) -> list[str]:
         _steps(run),
         f"{s['top_score_60']:.2f}",
         f"{s['n_above_null_grid']} ({100 * s['frac_above_null_grid']:.1f}%)",
-        f"{s['median_spacing_above_null_m']:.2f} ({s['median_spacing_above_null_frac']:.2f})",
+        _spacing(s),
         str(s["n_grid"]),
         str(s["n_above_null_border"]),
         str(s["n_above_null_hd"]),
