@@ -14,9 +14,6 @@ trainer:
   max_steps: 16000
   max_time: "00:00:08:00"
   val_check_interval: 1000
-  # 2 batches of 500 = 1,000 eval trajectories per validation: enough for the training curves, and the default 8
-  # batches took 8-12 s per validation in runs here, against about 30 s for 1,000 training steps
-  limit_val_batches: 2
 callbacks:
   activation_snapshots:
     every_n_steps: 4000
