@@ -7,6 +7,9 @@ model_checkpoint:
   save_last: true
   every_n_train_steps: ${trainer.val_check_interval}
   save_top_k: -1
+  # always write last.ckpt itself: with the counter on, a run directory that was copied or moved and then resumed
+  # wrote last-v1.ckpt instead, so an interrupted rerun restarted from the stale last.ckpt
+  enable_version_counter: false
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: step

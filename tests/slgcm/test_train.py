@@ -127,6 +127,22 @@ def test_resume_from_checkpoint_continues(compose_cfg, dataset_parquet, tmp_path
     assert torch.equal(before["state_dict"]["place.centres"], after["state_dict"]["place.centres"])
 
 
+def test_a_copied_run_directory_resumes_into_its_own_last_ckpt(compose_cfg, dataset_parquet, tmp_path):
+    import shutil
+
+    common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.limit_val_batches=0",
+              "validate_after_fit=false", "trainer.val_check_interval=4"]
+    train(compose_cfg(*common, "trainer.max_steps=8", f"paths.output_dir={tmp_path / 'a'}"))
+    shutil.copytree(tmp_path / "a", tmp_path / "b")
+    ckpts = tmp_path / "b" / "checkpoints"
+    train(compose_cfg(*common, "trainer.max_steps=16", f"ckpt_path={ckpts / 'last.ckpt'}",
+                      f"paths.output_dir={tmp_path / 'b'}"))
+    # the periodic saves went to last.ckpt itself, not to last-v1.ckpt beside a stale last.ckpt
+    assert sorted(p.name for p in ckpts.glob("last*")) == ["last.ckpt"]
+    assert torch.load(ckpts / "last.ckpt", weights_only=False)["global_step"] == 16
+    assert (ckpts / "step_00000012.ckpt").is_file()
+
+
 @pytest.mark.slow
 def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
     """16 training trajectories in one full batch: the KL divergence to the targets falls at least 4-fold."""
