@@ -22,10 +22,8 @@ COLUMNS = (
 
 
 def _steps(run: Path) -> str:
-    try:
-        import torch
-    except ImportError:  # the table is still useful without the step count
-        return "?"
+    import torch  # only here: the rest of the table needs no torch
+
     ckpt = torch.load(run / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
     return f"{int(ckpt['global_step']):,}"
 

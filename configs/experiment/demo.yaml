@@ -13,8 +13,6 @@ data:
 trainer:
   max_steps: 16000
   max_time: "00:00:08:00"
-  val_check_interval: 1000
 callbacks:
   activation_snapshots:
     every_n_steps: 4000
-    n_trajectories: 1000

@@ -21,8 +21,8 @@ model:
   net:
     forget_bias: 1.0
 trainer:
-  # 50k steps: the median spacing keeps shrinking to at least 50k (0.59 -> 0.51 of the side from 20k, docs/results.md);
-  # at the 68 steps/s measured on 2 idle cores (make demo) that is about 12 min
+  # 50k steps: the median spacing shrinks until about 50k and then settles (0.59, 0.49, 0.48 of the side at 20k, 50k,
+  # 100k; docs/results.md); at the 68 steps/s measured on 2 idle cores (make demo) that is about 12 min
   max_steps: 50000
   gradient_clip_val: 1.0e-3
   gradient_clip_algorithm: value
