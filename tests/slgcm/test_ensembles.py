@@ -38,6 +38,30 @@ def test_place_softmax_targets_equal_eq1():
     np.testing.assert_allclose(got.sum(-1), 1.0, atol=1e-6)
 
 
+@pytest.mark.parametrize("targets", ["softmax", "dos", "onehot"])
+def test_place_targets_stay_float32_under_bf16_autocast(targets):
+    # bf16 autocast would run the distance product in bfloat16 and move the targets by up to 1.0
+    pc = PlaceCells(256, 0.35 if targets == "dos" else 0.03, [[-3.2, 3.2], [-3.2, 3.2]], seed=0, targets=targets)
+    pos = torch.rand(500, 2) * 6.4 - 3.2
+    want = pc.code(pos)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        got = pc.code(pos)
+    assert got.dtype == torch.float32
+    torch.testing.assert_close(got, want, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("extent", [[[-3.2, 3.2], [-3.2, 3.2]], [[0.0, 6.4], [0.0, 6.4]]])
+def test_narrow_place_targets_equal_eq1_in_float64(extent):
+    # the fast preset's width, 0.029 m in a 6.4 m arena: the expanded product's rounding is stated as ~1e-3
+    pc = PlaceCells(256, 0.01, extent, seed=0, sigma_ref_side_m=2.2)
+    pos = np.random.default_rng(3).uniform(extent[0][0], extent[0][1], size=(4000, 2)).astype(np.float32)
+    got = pc.code(torch.as_tensor(pos)).numpy()
+    d2 = ((pos.astype(np.float64)[:, None, :] - pc.centres.numpy().astype(np.float64)) ** 2).sum(-1)
+    a = -d2 / (2 * pc.sigma_m**2)
+    g = np.exp(a - a.max(-1, keepdims=True))
+    np.testing.assert_allclose(got, g / g.sum(-1, keepdims=True), atol=1e-3)
+
+
 def test_place_dos_targets_match_sorscher_definition():
     pc = PlaceCells(50, 0.2, EXTENT, seed=4, targets="dos", surround_scale=2.0)
     pos = np.random.default_rng(1).uniform(-1, 1, size=(30, 2))
@@ -119,6 +143,9 @@ def test_dos_narrower_than_the_centre_spacing_is_refused_not_nan():
     assert torch.isfinite(raw.code(torch.zeros(1, 2))).all()
     with pytest.raises(ConfigError, match="too narrow for 256 cells in a 6.4 m arena"):
         PlaceCells(256, 0.029, square, seed=0, targets="dos")
+    # finite but degenerate: the centre-surround difference holds ~1e-8 of the mass, renormalised rounding noise
+    with pytest.raises(ConfigError, match="too narrow"):
+        PlaceCells(256, 0.07, square, seed=0, targets="dos")
     ok = PlaceCells(512, 0.35, square, seed=0, targets="dos")  # the dos preset's width scaled to 6.4 m
     code = ok.code(torch.rand(50, 2) * 6.4 - 3.2)
     assert torch.isfinite(code).all() and torch.allclose(code.sum(-1), torch.ones(50), atol=1e-5)

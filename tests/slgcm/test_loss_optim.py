@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from slgcm.errors import ConfigError
-from slgcm.loss import l2_penalty, soft_cross_entropy
+from slgcm.loss import l2_penalty, readout_cross_entropy, soft_cross_entropy
 from slgcm.model import GridCellNet
 from slgcm.optim import TFRMSProp
 
@@ -28,6 +28,63 @@ def test_soft_cross_entropy_gradient_is_softmax_minus_target():
     zn = z.detach().numpy()
     p = np.exp(zn) / np.exp(zn).sum(-1, keepdims=True)
     np.testing.assert_allclose(z.grad.numpy(), (p - t.numpy()) / 12, atol=1e-6)
+
+
+def _two_heads(seed=0, R=(3, 5), D=6, K=(9, 4)):
+    torch.manual_seed(seed)
+    heads = [torch.nn.Linear(D, k) for k in K]
+    rng = np.random.default_rng(seed)
+    z = torch.tensor(rng.normal(size=(*R, D)), dtype=torch.float32, requires_grad=True)
+    ts = [torch.tensor(rng.dirichlet(np.ones(k), size=R), dtype=torch.float32) for k in K]
+    return z, heads, ts
+
+
+def _grads(loss, z, heads):
+    params = [z, *(p for h in heads for p in (h.weight, h.bias))]
+    return torch.autograd.grad(loss, params)
+
+
+def test_fused_readout_loss_equals_heads_then_soft_cross_entropy():
+    z, heads, ts = _two_heads()
+    fused = readout_cross_entropy(z, heads, ts)
+    plain = [soft_cross_entropy(h(z), t) for h, t in zip(heads, ts, strict=True)]
+    for a, b in zip(fused, plain, strict=True):
+        assert a.item() == pytest.approx(b.item(), rel=1e-6)
+    # weighted sum, so that each head's upstream gradient differs (2 and 0.5)
+    for a, b in zip(_grads(2 * fused[0] + 0.5 * fused[1], z, heads), _grads(2 * plain[0] + 0.5 * plain[1], z, heads), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
+
+
+def test_fused_readout_loss_gradient_against_a_numpy_transcription():
+    z, heads, ts = _two_heads(seed=1, R=(7,), D=3, K=(5, 2))
+    loss = sum(readout_cross_entropy(z, heads, ts))
+    dz = torch.autograd.grad(loss, z)[0].numpy()
+    zn, want = z.detach().numpy().astype(np.float64), 0.0
+    for h, t in zip(heads, ts, strict=True):
+        a = zn @ h.weight.detach().numpy().T + h.bias.detach().numpy()
+        p = np.exp(a - a.max(-1, keepdims=True))
+        p /= p.sum(-1, keepdims=True)
+        want = want + (p - t.numpy()) @ h.weight.detach().numpy() / 7
+    np.testing.assert_allclose(dz, want, atol=1e-6)
+
+
+def test_fused_readout_loss_under_bf16_autocast_is_close_to_float32():
+    z, heads, ts = _two_heads(seed=2, R=(64,), D=32, K=(16, 8))
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        low = readout_cross_entropy(z.bfloat16(), heads, ts)
+    high = readout_cross_entropy(z, heads, ts)
+    for a, b in zip(low, high, strict=True):
+        assert a.dtype == torch.float32 and a.item() == pytest.approx(b.item(), rel=2e-2)
+    g_low = torch.autograd.grad(sum(low), heads[0].weight)[0]
+    g_high = torch.autograd.grad(sum(high), heads[0].weight)[0]
+    assert g_low.dtype == torch.float32
+    assert float((g_low - g_high).norm() / g_high.norm()) < 0.05
+
+
+def test_fused_readout_loss_refuses_mismatched_heads():
+    z, heads, ts = _two_heads()
+    with pytest.raises(ConfigError, match="one target per head"):
+        readout_cross_entropy(z, heads, ts[:1])
 
 
 def test_l2_penalty_only_on_named_weights():
@@ -103,7 +160,7 @@ def test_loss_weights_scale_each_term_by_hand():
              "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
     m = GridCellModule(net, place, hd, optimizer=None, weight_decay=1e-3, pc_loss_weight=2.0, hd_loss_weight=0.5)
     m.eval()
-    terms = m.losses(batch, m(batch))
+    terms = m.losses(batch, m.features(batch).readout_input)
     want = 2.0 * terms["loss_pc"] + 0.5 * terms["loss_hd"] + terms["l2"]
     assert terms["loss"].item() == pytest.approx(want.item(), rel=1e-6)
     assert terms["loss_pc"].item() == pytest.approx(

@@ -76,42 +76,62 @@ class PlaceCells(nn.Module):
             self._check_dos(side)
 
     def _check_dos(self, side: float) -> None:
-        # Narrower than the centre spacing, the centre and surround softmaxes are both the nearest cell in float32,
-        # their difference is 0 everywhere and the renormalised target 0/0 = NaN (a silent NaN loss otherwise).
+        # Narrower than the centre spacing, the centre and surround softmaxes are both nearly the nearest cell:
+        # their difference carries almost no mass (exactly 0 in float32, so 0/0, at the fast preset's 0.029 m),
+        # and renormalising it would train on rounding noise. Required: 1 % of the mass at every probe point.
         g = torch.linspace(0.0, 1.0, 24)
         lo, hi = self.extent[:, 0], self.extent[:, 1]
         probe = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2) * (hi - lo) + lo
-        if not torch.isfinite(self.code(probe)).all():
+        a = self._log_gauss(probe)
+        raw = torch.softmax(a, -1) - torch.softmax(a / self.surround_scale, -1)
+        mass = (raw - raw.min(-1, keepdim=True).values).sum(-1).min()
+        if not mass >= 0.01:
             raise ConfigError(
                 f"expected difference-of-softmaxes targets with a centre-surround profile, got sigma_m = "
                 f"{self.sigma_m:.3g} m, too narrow for {self.n_cells} cells in a {side:g} m arena (centre and "
-                f"surround are both the nearest cell, so the target is 0/0); use a wider field, at least about "
-                f"{0.5 * side / np.sqrt(self.n_cells):.2f} m (e.g. cells.place.sigma_m=0.12 "
-                f"cells.place.sigma_ref_side_m=2.2), or cells.place.targets=softmax"
+                f"surround are both about the nearest cell, leaving {float(mass):.2g} of the mass to renormalise); "
+                f"use a wider field, at least about {0.5 * side / np.sqrt(self.n_cells):.2f} m (e.g. "
+                f"cells.place.sigma_m=0.12 cells.place.sigma_ref_side_m=2.2), or cells.place.targets=softmax"
             )
 
-    def sq_dist(self, pos: torch.Tensor) -> torch.Tensor:
-        """Squared distances (m²) of shape (..., N) from positions (..., 2) to every centre.
+    def _log_gauss(self, pos: torch.Tensor) -> torch.Tensor:
+        """``−‖x − c_i‖² / 2σ²`` up to a constant per position, shape (..., N), for positions (..., 2) in metres.
 
-        Expanded as |x|² − 2 x·c + |c|², one matrix product instead of an (..., N, 2) difference tensor; the
-        rounding error is about 1e-7 · (|x|² + |c|²) m², far below σ² for any width in use.
+        The constant ``−‖x‖² / 2σ²`` is dropped (every use is a softmax or an argmax over the cells), which leaves
+        one (…, 2) × (2, N) matrix product ``(x·c_i − ‖c_i‖²/2) / σ²``. Coordinates are taken from the arena's
+        centre to keep the rounding at about 1e-7 · (‖x‖·‖c‖ + ‖c‖²/2) / σ², the same as a direct difference.
         """
-        c = self.centres
-        d2 = torch.addmm((c * c).sum(-1), pos.reshape(-1, 2), c.T, alpha=-2.0).view(*pos.shape[:-1], -1)
-        return (d2 + (pos * pos).sum(-1, keepdim=True)).clamp_min_(0.0)
+        mid = self.extent.mean(-1)
+        c = self.centres - mid
+        inv = 1.0 / self.sigma_m**2
+        # [x, 1] @ [c / σ²; −‖c‖² / 2σ²]: a product with K = 3 is about twice as fast as addmm's bias copy
+        rhs = torch.cat([c.T * inv, (c * c).sum(-1, keepdim=True).T * (-0.5 * inv)])
+        x = pos.reshape(-1, 2) - mid
+        a = torch.mm(torch.cat([x, torch.ones_like(x[:, :1])], 1), rhs)
+        return a.view(*pos.shape[:-1], self.n_cells)
 
     @torch.no_grad()
     def code(self, pos: torch.Tensor) -> torch.Tensor:
-        """Target distribution over the N cells, shape (..., N), for positions (..., 2) in metres."""
-        d2 = self.sq_dist(pos.float())
-        if self.targets == "onehot":
-            return nn.functional.one_hot(d2.argmin(-1), self.n_cells).to(d2.dtype)
-        out = torch.softmax(-d2 / (2 * self.sigma_m**2), dim=-1)
-        if self.targets == "dos":
-            out = out - torch.softmax(-d2 / (2 * self.surround_scale * self.sigma_m**2), dim=-1)
-            out = out - out.min(-1, keepdim=True).values
-            out = out / out.sum(-1, keepdim=True)
-        return out
+        """Target distribution over the N cells, shape (..., N) float32, for positions (..., 2) in metres.
+
+        Always computed in float32, also inside ``torch.autocast`` (under bf16 autocast the matrix product
+        would otherwise run in bfloat16, whose 3 significant digits move the targets by up to 1.0).
+        """
+        with torch.autocast(pos.device.type, enabled=False):
+            a = self._log_gauss(pos.float())
+            if self.targets == "onehot":
+                return nn.functional.one_hot(a.argmax(-1), self.n_cells).to(torch.float32)
+            # exp() of arguments below about −87 returns float32 subnormals, which x86 computes 10-40 times more
+            # slowly (the target softmax took 3 times as long). Entries that far below their row's maximum
+            # are below 1e-35 of it either way; they are raised to e^−80 ≈ 2e-35 of it.
+            a = a.sub_(a.amax(-1, keepdim=True)).clamp_min_(-80.0)
+            out = torch.softmax(a, dim=-1)
+            if self.targets == "dos":
+                # the surround's exponent is the centre's divided by surround_scale (the dropped constant too)
+                out = out - torch.softmax(a / self.surround_scale, dim=-1)
+                out = out - out.min(-1, keepdim=True).values
+                out = out / out.sum(-1, keepdim=True)
+            return out
 
     def decode(self, probs: torch.Tensor, k: int = 3) -> torch.Tensor:
         """Position (..., 2) in metres: the mean of the centres of the k most probable cells."""
@@ -149,7 +169,8 @@ class HeadDirectionCells(nn.Module):
     @torch.no_grad()
     def code(self, hd: torch.Tensor) -> torch.Tensor:
         """Target distribution (..., M) for headings (...) in radians."""
-        return torch.softmax(self.kappa * torch.cos(hd.float().unsqueeze(-1) - self.directions), dim=-1)
+        with torch.autocast(hd.device.type, enabled=False):
+            return torch.softmax(self.kappa * torch.cos(hd.float().unsqueeze(-1) - self.directions), dim=-1)
 
     def decode(self, probs: torch.Tensor) -> torch.Tensor:
         """Heading (...) in radians: the probability-weighted circular mean of the preferred directions."""

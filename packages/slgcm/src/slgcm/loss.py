@@ -9,7 +9,7 @@ from torch import nn
 
 from slgcm.errors import ConfigError
 
-__all__ = ["soft_cross_entropy", "l2_penalty", "DEFAULT_DECAYED"]
+__all__ = ["soft_cross_entropy", "readout_cross_entropy", "l2_penalty", "DEFAULT_DECAYED"]
 
 #: DeepMind's regulariser covers the linear layer and both readouts, weights only (models.md §1a).
 DEFAULT_DECAYED = ("bottleneck.weight", "pc_head.weight", "hd_head.weight")
@@ -51,6 +51,83 @@ def soft_cross_entropy(logits: torch.Tensor, targets: torch.Tensor) -> torch.Ten
     """
     # Equal to -(t * log_softmax(z)).sum(-1).mean(), without log_softmax in the graph.
     return _SoftCE.apply(logits.float(), targets.detach().to(torch.float32))
+
+
+class _ReadoutCE(torch.autograd.Function):
+    """Linear readouts and their soft-target cross-entropies as one autograd node.
+
+    Arguments: ``z (R, D)``, then k targets ``(R, K_j)``, k weights ``(K_j, D)``, k biases ``(K_j,)``; returns k
+    losses. The backward pass forms ``softmax(z W_j^T + b_j) − t_j`` once per head and scales the small weight
+    matrices instead of the (R, K_j) gradient, which saves several passes over (R, K_j) arrays per step: at
+    batch 256 the training step is about 1.3 times as fast as the separate readouts + :func:`soft_cross_entropy`
+    (bench/slgcm_train_speed.py).
+    """
+
+    @staticmethod
+    def forward(ctx, z, *args):
+        k = len(args) // 3
+        targets, weights, biases = args[:k], args[k : 2 * k], args[2 * k :]
+        rows = z.shape[0]
+        losses, logps = [], []
+        for t, w, b in zip(targets, weights, biases, strict=True):
+            # In z's dtype (bfloat16 under bf16 autocast, as nn.Linear would be), normalised in float32.
+            # (.float() then log_softmax is twice as fast as log_softmax(..., dtype=float32) on a CPU)
+            lp = torch.log_softmax(torch.addmm(b.to(z.dtype), z, w.to(z.dtype).T).float(), -1)
+            losses.append(-torch.dot(t.reshape(-1), lp.view(-1)) / rows)
+            logps.append(lp)
+        ctx.save_for_backward(z, *targets, *weights, *logps)
+        ctx.k = k
+        return tuple(losses)
+
+    @staticmethod
+    def backward(ctx, *grads):
+        k = ctx.k
+        saved = ctx.saved_tensors
+        z, targets, weights, logps = saved[0], saved[1 : k + 1], saved[k + 1 : 2 * k + 1], saved[2 * k + 1 :]
+        rows = z.shape[0]
+        dz, dws, dbs = None, [None] * k, [None] * k
+        for j, (g, t, w, lp) in enumerate(zip(grads, targets, weights, logps, strict=True)):
+            if g is None:
+                continue
+            s = g / rows
+            d = lp.exp_().sub_(t)  # softmax − target; lp is not needed again
+            dl = d.to(z.dtype)
+            if ctx.needs_input_grad[0]:
+                part = (w * s).to(z.dtype)
+                dz = torch.mm(dl, part) if dz is None else dz.addmm_(dl, part)
+            dws[j] = torch.mm(dl.T, z).to(w.dtype).mul_(s)
+            dbs[j] = d.sum(0).mul_(s)
+        return (dz, *([None] * k), *dws, *dbs)
+
+
+def readout_cross_entropy(z: torch.Tensor, heads: Sequence[nn.Linear],
+                          targets: Sequence[torch.Tensor]) -> tuple[torch.Tensor, ...]:
+    """Soft-target cross-entropies of linear readouts, ``soft_cross_entropy(head(z), t)`` for each head.
+
+    Equal to applying each head and :func:`soft_cross_entropy`, in value and gradient (the tests check both),
+    but faster: the logits are never kept, only their float32 log-softmax.
+
+    Parameters
+    ----------
+    z : torch.Tensor of shape (..., D)
+        Readout input (the linear layer after dropout).
+    heads : sequence of nn.Linear
+        Readouts ``D → K_j``, each with a bias.
+    targets : sequence of torch.Tensor of shape (..., K_j)
+        Probability vectors (non-negative, summing to 1 over the last axis; the gradient relies on the sum),
+        treated as constants.
+
+    Returns
+    -------
+    tuple of torch.Tensor
+        One scalar per head, in nats, averaged over every leading index.
+    """
+    if len(heads) != len(targets) or any(h.bias is None for h in heads):
+        raise ConfigError(f"expected one target per head and heads with biases, got {len(heads)} heads and "
+                          f"{len(targets)} targets")
+    z2 = z.reshape(-1, z.shape[-1])
+    ts = [t.detach().reshape(-1, t.shape[-1]).to(torch.float32) for t in targets]
+    return _ReadoutCE.apply(z2, *ts, *(h.weight for h in heads), *(h.bias for h in heads))
 
 
 def l2_penalty(net: nn.Module, weight_decay: float, names: Sequence[str] = DEFAULT_DECAYED) -> torch.Tensor:

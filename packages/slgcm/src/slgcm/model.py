@@ -16,7 +16,7 @@ from torch import nn
 from slgcm.dropout import BitDropout
 from slgcm.errors import ConfigError
 
-__all__ = ["GridCellNet", "NetOutput", "INIT_SCHEMES"]
+__all__ = ["GridCellNet", "NetOutput", "Features", "INIT_SCHEMES"]
 
 INIT_SCHEMES = ("pytorch", "sonnet")
 
@@ -28,6 +28,14 @@ class NetOutput(NamedTuple):
     hd_logits: torch.Tensor  #: (B, T, M) head-direction logits
     bottleneck: torch.Tensor  #: (B, T, bottleneck_size) linear-layer activations, before dropout
     lstm: torch.Tensor  #: (B, T, hidden_size) LSTM hidden state
+
+
+class Features(NamedTuple):
+    """What :meth:`GridCellNet.features` computes before the readouts (B trajectories of T steps)."""
+
+    lstm: torch.Tensor  #: (B, T, hidden_size) LSTM hidden state
+    bottleneck: torch.Tensor  #: (B, T, bottleneck_size) linear-layer activations, before dropout
+    readout_input: torch.Tensor  #: (B, T, bottleneck_size) the same after dropout (equal to it in eval mode)
 
 
 def _trunc_normal_(t: torch.Tensor, std: float) -> None:
@@ -119,8 +127,28 @@ class GridCellNet(nn.Module):
         c0 = self.init_c_pc(pc0) + self.init_c_hd(hd0)
         return h0, c0
 
+    def features(self, ego_vel: torch.Tensor, pc0: torch.Tensor, hd0: torch.Tensor) -> Features:
+        """LSTM states and linear-layer activations, without the readouts (the training loss applies them itself,
+        :func:`slgcm.loss.readout_cross_entropy`).
+
+        Parameters
+        ----------
+        ego_vel : torch.Tensor of shape (B, T, input_size)
+            ``[v (m/s), sin ω·dt, cos ω·dt]`` per step.
+        pc0 : torch.Tensor of shape (B, N)
+        hd0 : torch.Tensor of shape (B, M)
+        """
+        h0, c0 = self.initial_state(pc0, hd0)
+        lstm, _ = self.lstm(ego_vel, (h0.unsqueeze(0), c0.unsqueeze(0)))
+        bottleneck = self.bottleneck(lstm)
+        return Features(lstm, bottleneck, self.dropout(bottleneck))
+
+    def readout(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Place-cell (..., N) and head-direction (..., M) logits of readout inputs z (..., bottleneck_size)."""
+        return self.pc_head(z), self.hd_head(z)
+
     def forward(self, ego_vel: torch.Tensor, pc0: torch.Tensor, hd0: torch.Tensor) -> NetOutput:
-        """Run the network over whole trajectories.
+        """Run the network over whole trajectories: :meth:`features`, then :meth:`readout`.
 
         Parameters
         ----------
@@ -133,13 +161,5 @@ class GridCellNet(nn.Module):
         -------
         NetOutput
         """
-        h0, c0 = self.initial_state(pc0, hd0)
-        lstm, _ = self.lstm(ego_vel, (h0.unsqueeze(0), c0.unsqueeze(0)))
-        bottleneck = self.bottleneck(lstm)
-        z = self.dropout(bottleneck)
-        # One matmul for both readouts: the heads are small, so a single GEMM saves a pass over z.
-        w = torch.cat([self.pc_head.weight, self.hd_head.weight])
-        b = torch.cat([self.pc_head.bias, self.hd_head.bias])
-        logits = nn.functional.linear(z, w, b)
-        n = self.pc_head.out_features
-        return NetOutput(logits[..., :n], logits[..., n:], bottleneck, lstm)
+        f = self.features(ego_vel, pc0, hd0)
+        return NetOutput(*self.readout(f.readout_input), f.bottleneck, f.lstm)

@@ -10,8 +10,8 @@ import torch
 
 from slgcm.ensembles import HeadDirectionCells, PlaceCells
 from slgcm.errors import ConfigError, TrainingError
-from slgcm.loss import DEFAULT_DECAYED, l2_penalty, soft_cross_entropy
-from slgcm.model import GridCellNet, NetOutput
+from slgcm.loss import DEFAULT_DECAYED, l2_penalty, readout_cross_entropy
+from slgcm.model import Features, GridCellNet, NetOutput
 
 __all__ = ["GridCellModule", "wrap_angle"]
 
@@ -66,18 +66,28 @@ class GridCellModule(L.LightningModule):
         self.register_buffer("input_noise_std", torch.as_tensor(list(input_noise_std), dtype=torch.float32))
         self.run_config = run_config or {}
 
-    def forward(self, batch: dict[str, torch.Tensor]) -> NetOutput:
-        """Network outputs for a batch (keys ``init_pos``, ``init_hd``, ``ego_vel``)."""
+    def features(self, batch: dict[str, torch.Tensor]) -> Features:
+        """LSTM states and linear-layer activations for a batch (keys ``init_pos``, ``init_hd``, ``ego_vel``);
+        input noise is added in training mode only."""
         vel = batch["ego_vel"]
         if self.training and bool((self.input_noise_std > 0).any()):
             vel = vel + torch.randn_like(vel) * self.input_noise_std
-        return self.net(vel, self.place.code(batch["init_pos"]), self.hd.code(batch["init_hd"]))
+        return self.net.features(vel, self.place.code(batch["init_pos"]), self.hd.code(batch["init_hd"]))
 
-    def losses(self, batch: dict[str, torch.Tensor], out: NetOutput) -> dict[str, torch.Tensor]:
+    def forward(self, batch: dict[str, torch.Tensor]) -> NetOutput:
+        """Network outputs for a batch: :meth:`features`, then the readouts."""
+        f = self.features(batch)
+        return NetOutput(*self.net.readout(f.readout_input), f.bottleneck, f.lstm)
+
+    def losses(self, batch: dict[str, torch.Tensor], readout_input: torch.Tensor) -> dict[str, torch.Tensor]:
         """Place, head-direction and L2 terms (nats, mean over batch and time) and ``loss`` =
-        ``pc_loss_weight · loss_pc + hd_loss_weight · loss_hd + l2``."""
-        loss_pc = soft_cross_entropy(out.pc_logits, self.place.code(batch["target_pos"]))
-        loss_hd = soft_cross_entropy(out.hd_logits, self.hd.code(batch["target_hd"]))
+        ``pc_loss_weight · loss_pc + hd_loss_weight · loss_hd + l2``.
+
+        ``readout_input`` (B, T, bottleneck_size) is ``features(batch).readout_input``; the readouts are applied
+        inside the fused loss (:func:`~slgcm.loss.readout_cross_entropy`)."""
+        loss_pc, loss_hd = readout_cross_entropy(
+            readout_input, (self.net.pc_head, self.net.hd_head),
+            (self.place.code(batch["target_pos"]), self.hd.code(batch["target_hd"])))
         l2 = l2_penalty(self.net, self.weight_decay, self.decayed)
         loss = self.pc_loss_weight * loss_pc + self.hd_loss_weight * loss_hd + l2
         return {"loss": loss, "loss_pc": loss_pc, "loss_hd": loss_hd, "l2": l2}
@@ -91,7 +101,7 @@ class GridCellModule(L.LightningModule):
         return pos, hd
 
     def training_step(self, batch, batch_idx):
-        terms = self.losses(batch, self(batch))
+        terms = self.losses(batch, self.features(batch).readout_input)
         trainer = self._trainer
         if not torch.isfinite(terms["loss"]):  # stop at once: every later step and checkpoint would be NaN too
             step = trainer.global_step if trainer is not None else "?"
@@ -108,9 +118,9 @@ class GridCellModule(L.LightningModule):
         return terms["loss"]
 
     def validation_step(self, batch, batch_idx):
-        out = self(batch)
-        terms = self.losses(batch, out)
-        pos, hd = self.decode(out)
+        f = self.features(batch)
+        terms = self.losses(batch, f.readout_input)
+        pos, hd = self.decode(NetOutput(*self.net.readout(f.readout_input), f.bottleneck, f.lstm))
         pos_err = (pos - batch["target_pos"]).norm(dim=-1).mean() * 100.0
         hd_err = wrap_angle(hd - batch["target_hd"]).abs().mean() * (180.0 / math.pi)
         metrics = {f"val/{k}": v for k, v in terms.items()}

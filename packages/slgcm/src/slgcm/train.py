@@ -94,6 +94,7 @@ def train(cfg: DictConfig) -> float | None:
     import torch
     from hydra.utils import instantiate
 
+    from slgcm.allocator import retain_freed_memory
     from slgcm.build import build_module
 
     seed = cfg.get("seed")
@@ -120,6 +121,7 @@ def train(cfg: DictConfig) -> float | None:
     for lg in loggers:
         lg.log_hyperparams(run_config)
     torch.set_float32_matmul_precision("high")
+    retain_freed_memory()
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
     ckpt_cb = trainer.checkpoint_callback
     if ckpt_cb is not None and ckpt_cb.dirpath:
