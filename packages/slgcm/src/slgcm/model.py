@@ -147,19 +147,10 @@ class GridCellNet(nn.Module):
         """Place-cell (..., N) and head-direction (..., M) logits of readout inputs z (..., bottleneck_size)."""
         return self.pc_head(z), self.hd_head(z)
 
-    def forward(self, ego_vel: torch.Tensor, pc0: torch.Tensor, hd0: torch.Tensor) -> NetOutput:
-        """Run the network over whole trajectories: :meth:`features`, then :meth:`readout`.
-
-        Parameters
-        ----------
-        ego_vel : torch.Tensor of shape (B, T, input_size)
-            ``[v (m/s), sin ω·dt, cos ω·dt]`` per step.
-        pc0 : torch.Tensor of shape (B, N)
-        hd0 : torch.Tensor of shape (B, M)
-
-        Returns
-        -------
-        NetOutput
-        """
-        f = self.features(ego_vel, pc0, hd0)
+    def outputs(self, f: Features) -> NetOutput:
+        """:class:`NetOutput` of computed :class:`Features` (the readouts applied to their readout input)."""
         return NetOutput(*self.readout(f.readout_input), f.bottleneck, f.lstm)
+
+    def forward(self, ego_vel: torch.Tensor, pc0: torch.Tensor, hd0: torch.Tensor) -> NetOutput:
+        """Run the network over whole trajectories (arguments as :meth:`features`): features, then readouts."""
+        return self.outputs(self.features(ego_vel, pc0, hd0))

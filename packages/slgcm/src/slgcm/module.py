@@ -76,8 +76,7 @@ class GridCellModule(L.LightningModule):
 
     def forward(self, batch: dict[str, torch.Tensor]) -> NetOutput:
         """Network outputs for a batch: :meth:`features`, then the readouts."""
-        f = self.features(batch)
-        return NetOutput(*self.net.readout(f.readout_input), f.bottleneck, f.lstm)
+        return self.net.outputs(self.features(batch))
 
     def losses(self, batch: dict[str, torch.Tensor], readout_input: torch.Tensor) -> dict[str, torch.Tensor]:
         """Place, head-direction and L2 terms (nats, mean over batch and time) and ``loss`` =
@@ -120,7 +119,7 @@ class GridCellModule(L.LightningModule):
     def validation_step(self, batch, batch_idx):
         f = self.features(batch)
         terms = self.losses(batch, f.readout_input)
-        pos, hd = self.decode(NetOutput(*self.net.readout(f.readout_input), f.bottleneck, f.lstm))
+        pos, hd = self.decode(self.net.outputs(f))
         pos_err = (pos - batch["target_pos"]).norm(dim=-1).mean() * 100.0
         hd_err = wrap_angle(hd - batch["target_hd"]).abs().mean() * (180.0 / math.pi)
         metrics = {f"val/{k}": v for k, v in terms.items()}
