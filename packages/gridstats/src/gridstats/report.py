@@ -76,15 +76,15 @@ def _make_figures(data, table, top, out_dir, bins, sigma, hd_bins, nan_mode):
         maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
         titles = [f"u{u} {cls[u]}\ng60 {col['score_60'][u]:.2f} g90 {col['score_90'][u]:.2f} sp {_m(col['spacing'][u])}"
                   for u in idx]  # fmt: skip
-        fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by 60° gridness")
+        fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by 60° gridness (classified grid first)")
         out["grid_ratemaps"] = plots.save_figure(fig, out_dir / "grid_ratemaps")
-        fig = plots.sac_grid(autocorrelograms(maps, nan_mode=nan_mode), titles, suptitle="Autocorrelograms, top units by 60° gridness")
+        fig = plots.sac_grid(autocorrelograms(maps, nan_mode=nan_mode), titles, suptitle="Autocorrelograms, top units by 60° gridness (classified grid first)")
         out["grid_sacs"] = plots.save_figure(fig, out_dir / "grid_sacs")
     idx = _top(col["border"], top, col["is_border"])
     if idx.size:
         maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
         titles = [f"u{u} {cls[u]}\nb {col['border'][u]:.2f} cM {col['border_cm'][u]:.2f}" for u in idx]
-        fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by border score")
+        fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by border score (classified border first)")
         out["border_ratemaps"] = plots.save_figure(fig, out_dir / "border_ratemaps")
     if data.get("headings") is not None:
         idx = _top(col["mvl"], top, col["is_hd"])
