@@ -15,8 +15,9 @@ core_bf16    the same under ``torch.autocast("cpu", torch.bfloat16)`` (``trainer
 lightning    ``Trainer.fit`` from the real Hydra config on an in-memory Parquet dataset, steady state only
              (a callback times steps 10 … end); ``lightning_bf16`` with ``trainer.precision=bf16-mixed``.
 
-Every case, the baseline included, runs after ``slgcm.allocator.retain_freed_memory()``, as ``slgcm-train`` does
-(``--no-retain-memory`` leaves glibc's defaults, to measure what the setting buys).
+Every case, the baseline included, runs after ``slgcm.runtime.tune_process()`` (subnormals flushed to zero, freed
+memory kept in the heap), as ``slgcm-train`` does; ``--untuned`` leaves the process defaults, to measure what the
+settings buy.
 
 Usage: ``python bench/slgcm_train_speed.py [--threads 2] [--reps 5] [--seconds 1.5] [--probe-memory]``.
 """
@@ -228,14 +229,15 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=1.5)
     ap.add_argument("--batches", default="10,64")
     ap.add_argument("--probe-memory", action="store_true", help="also measure peak RSS in child processes")
-    ap.add_argument("--no-retain-memory", action="store_true", help="keep glibc's default malloc thresholds")
+    ap.add_argument("--untuned", action="store_true",
+                    help="keep the process defaults (no flush-to-zero, glibc's malloc thresholds)")
     ap.add_argument("--_child", nargs="*", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    if not args.no_retain_memory:
-        from slgcm.allocator import retain_freed_memory
+    if not args.untuned:  # before the first tensor operation, as in slgcm-train
+        from slgcm.runtime import tune_process
 
-        retain_freed_memory()
+        tune_process()
+    torch.set_num_threads(args.threads)
     if args._child:
         kind, data, *rest = args._child
         probe_memory(Path(data)) if kind == "train" else probe_export(Path(data), Path(rest[0]))
@@ -247,7 +249,7 @@ def main() -> None:
         data = write_parquet_dataset(Path(tmp) / "ds")
         read, loader = parquet_read_rate(data)
         print(f"torch {torch.__version__}, {args.threads} threads, T = {T}, "
-              f"allocator: {'glibc defaults' if args.no_retain_memory else 'retain_freed_memory()'}")
+              f"process: {'defaults' if args.untuned else 'tune_process()'}")
         print(f"parquet read: {read:,.0f} trajectories/s (read_shard, all training fields); "
               f"memory-mode DataLoader at batch 64: {loader:,.0f} trajectories/s")
         for B in (int(b) for b in args.batches.split(",")):

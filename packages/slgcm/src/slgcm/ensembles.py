@@ -121,10 +121,11 @@ class PlaceCells(nn.Module):
             a = self._log_gauss(pos.float())
             if self.targets == "onehot":
                 return nn.functional.one_hot(a.argmax(-1), self.n_cells).to(torch.float32)
-            # exp() of arguments below about −87 returns float32 subnormals, which x86 computes 10-40 times more
-            # slowly (the target softmax took 3 times as long). Entries that far below their row's maximum
-            # are below 1e-35 of it either way; they are raised to e^−80 ≈ 2e-35 of it.
-            a = a.sub_(a.amax(-1, keepdim=True)).clamp_min_(-80.0)
+            # exp() of arguments below about −87 takes a slow path on x86 (10-40 times slower: the target softmax
+            # took 3 times as long), and entries near e^−87 times a gradient of 1e-5 are float32 subnormals, slow
+            # again downstream (slgcm.runtime). Entries more than 60 below their row's maximum are raised to
+            # e^−60 ≈ 9e-27 of it: at most 256 · 9e-27 of the probability mass moves.
+            a = a.sub_(a.amax(-1, keepdim=True)).clamp_min_(-60.0)
             out = torch.softmax(a, dim=-1)
             if self.targets == "dos":
                 # the surround's exponent is the centre's divided by surround_scale (the dropped constant too)

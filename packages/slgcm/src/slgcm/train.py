@@ -94,9 +94,11 @@ def train(cfg: DictConfig) -> float | None:
     import torch
     from hydra.utils import instantiate
 
-    from slgcm.allocator import retain_freed_memory
     from slgcm.build import build_module
+    from slgcm.runtime import tune_process
 
+    # before any tensor work, so that torch's worker threads inherit the flush-to-zero mode (slgcm.runtime)
+    tune_process(flush_denormal=bool(cfg.get("flush_denormal", True)))
     seed = cfg.get("seed")
     if seed is None or isinstance(seed, bool) or not isinstance(seed, int):
         raise ConfigError(f"expected an integer seed, got {seed!r}; set seed=... (0 is fine)")
@@ -121,7 +123,6 @@ def train(cfg: DictConfig) -> float | None:
     for lg in loggers:
         lg.log_hyperparams(run_config)
     torch.set_float32_matmul_precision("high")
-    retain_freed_memory()
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
     ckpt_cb = trainer.checkpoint_callback
     if ckpt_cb is not None and ckpt_cb.dirpath:
