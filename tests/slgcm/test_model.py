@@ -107,7 +107,9 @@ def test_bit_dropout_is_bernoulli_half_scaled_and_seeded():
     torch.manual_seed(3)
     y = d(x)
     kept = (y != 0).float()
-    assert set(torch.unique(y).tolist()) == {0.0, 2.0}
+    assert set(torch.unique(y).tolist()) == {0.0, 2.0} and y.dtype == torch.float32
+    yb = BitDropout(0.5).train()(torch.ones(8, 16, dtype=torch.bfloat16))  # the uint8 multiplier keeps x's dtype
+    assert yb.dtype == torch.bfloat16 and set(torch.unique(yb.float()).tolist()) == {0.0, 2.0}
     assert abs(kept.mean().item() - 0.5) < 0.005  # 1.6M draws: the std of the mean is 0.0004
     # Neighbouring elements are independent (no bit pattern leaks through the unpacking).
     k = kept.view(-1)

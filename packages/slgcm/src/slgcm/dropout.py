@@ -21,8 +21,10 @@ __all__ = ["BitDropout"]
 class _MaskMul(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x, mask, scale):
-        # One conversion of the boolean mask to the scaled multiplier, shared by forward and backward.
-        m = mask.to(x.dtype).mul_(scale)
+        # A uint8 multiplier already holding the scale (p = 0.5: values 0 and 2) multiplies as it is (the product
+        # takes x's dtype, exactly as with a float multiplier), half the work of converting a mask first.
+        # Otherwise one conversion of the boolean mask to the scaled multiplier, shared by forward and backward.
+        m = mask if mask.dtype == torch.uint8 else mask.to(x.dtype).mul_(scale)
         ctx.save_for_backward(m)
         return x * m
 
@@ -61,11 +63,13 @@ class BitDropout(nn.Dropout):
         self._rng = rng
 
     def _mask(self, shape: torch.Size) -> torch.Tensor:
+        """The keep mask of this shape: uint8 multipliers 0 / 2 for p = 0.5, else booleans."""
         n = int(np.prod(shape))
         rng = self._generator()
         if self.p == 0.5 and n % 8 == 0:
             bits = np.unpackbits(np.frombuffer(rng.bytes(n // 8), dtype=np.uint8))
-            return torch.from_numpy(bits).view(torch.bool).view(shape)
+            np.left_shift(bits, 1, out=bits)  # 0 or 2 = 1 / (1 - p): the multiplier itself, in uint8
+            return torch.from_numpy(bits).view(shape)
         raw = torch.from_numpy(np.frombuffer(rng.bytes(n), dtype=np.uint8).copy())
         return (raw < self._threshold).view(shape)
 
