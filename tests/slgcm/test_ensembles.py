@@ -79,6 +79,22 @@ def test_place_dos_targets_match_sorscher_definition():
     assert got.min() >= 0
 
 
+def test_dos_with_a_wide_surround_matches_the_unclamped_definition():
+    # the exponent floor (−60 below the row maximum) must apply after the division by surround_scale
+    pc = PlaceCells(256, 0.5, [[-3.2, 3.2], [-3.2, 3.2]], seed=6, targets="dos", surround_scale=8.0)
+    pos = np.random.default_rng(7).uniform(-3.2, 3.2, size=(300, 2)).astype(np.float32)
+    got = pc.code(torch.as_tensor(pos)).numpy()
+    d2 = ((pos.astype(np.float64)[:, None, :] - pc.centres.numpy().astype(np.float64)) ** 2).sum(-1)
+
+    def sm(v):
+        e = np.exp(v - v.max(-1, keepdims=True))
+        return e / e.sum(-1, keepdims=True)
+
+    raw = sm(-d2 / (2 * 0.25)) - sm(-d2 / (2 * 8.0 * 0.25))
+    raw = raw - raw.min(-1, keepdims=True)
+    np.testing.assert_allclose(got, raw / raw.sum(-1, keepdims=True), atol=1e-6)
+
+
 def test_place_onehot_is_nearest_centre():
     pc = PlaceCells(40, 0.2, EXTENT, seed=5, targets="onehot")
     pos = np.random.default_rng(2).uniform(-1, 1, size=(100, 2))

@@ -81,6 +81,27 @@ def test_fused_readout_loss_under_bf16_autocast_is_close_to_float32():
     assert float((g_low - g_high).norm() / g_high.norm()) < 0.05
 
 
+def test_fused_readout_loss_gradients_one_loss_at_a_time():
+    # per-loss gradients (retain_graph) must equal those of the plain path: nothing saved is modified in place
+    z, heads, ts = _two_heads(seed=3)
+    fused = readout_cross_entropy(z, heads, ts)
+    plain = [soft_cross_entropy(h(z), t) for h, t in zip(heads, ts, strict=True)]
+    for j in (0, 1, 0):
+        got = torch.autograd.grad(fused[j], z, retain_graph=True)[0]
+        want = torch.autograd.grad(plain[j], z, retain_graph=True)[0]
+        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-7)
+
+
+def test_fused_readout_loss_gradient_dtypes_under_bf16():
+    z, heads, ts = _two_heads(seed=4, R=(32,), D=8, K=(6, 3))
+    zb = z.detach().bfloat16().requires_grad_(True)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        loss = sum(readout_cross_entropy(zb, heads, ts))
+    loss.backward()
+    assert zb.grad.dtype == torch.bfloat16
+    assert all(p.grad.dtype == torch.float32 for h in heads for p in (h.weight, h.bias))
+
+
 def test_fused_readout_loss_refuses_mismatched_heads():
     z, heads, ts = _two_heads()
     with pytest.raises(ConfigError, match="one target per head"):

@@ -19,8 +19,10 @@ before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for _ in range(40):
     cycle()
 faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
-tiny = torch.full((4,), 1e-20) * torch.full((4,), 1e-20)  # 1e-40: a float32 subnormal
-print(json.dumps({"applied": applied, "faults": faults, "tiny": float(tiny[0])}))
+torch.set_num_threads(2)
+# 1e-40 is a float32 subnormal; 4 million elements are split over torch's worker threads too
+tiny = torch.full((4_000_000,), 1e-20) * torch.full((4_000_000,), 1e-20)
+print(json.dumps({"applied": applied, "faults": faults, "tiny_max": float(tiny.max()), "tiny_min": float(tiny.min())}))
 """
 
 
@@ -46,5 +48,5 @@ def test_subnormals_are_flushed_only_when_asked():
     on, off = _child("on"), _child("off")
     if not on["applied"]["flush_denormal"]:
         pytest.skip("this CPU has no flush-to-zero mode")
-    assert on["tiny"] == 0.0
-    assert off["tiny"] == pytest.approx(1e-40, rel=0.01)
+    assert on["tiny_max"] == 0.0  # in every thread, not only the main one
+    assert off["tiny_min"] == pytest.approx(1e-40, rel=0.01)

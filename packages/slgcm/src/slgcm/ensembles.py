@@ -97,17 +97,22 @@ class PlaceCells(nn.Module):
     def _log_gauss(self, pos: torch.Tensor) -> torch.Tensor:
         """``−‖x − c_i‖² / 2σ²`` up to a constant per position, shape (..., N), for positions (..., 2) in metres.
 
-        The constant ``−‖x‖² / 2σ²`` is dropped (every use is a softmax or an argmax over the cells), which leaves
-        one (…, 2) × (2, N) matrix product ``(x·c_i − ‖c_i‖²/2) / σ²``. Coordinates are taken from the arena's
-        centre to keep the rounding at about 1e-7 · (‖x‖·‖c‖ + ‖c‖²/2) / σ², the same as a direct difference.
+        On a CPU the constant ``−‖x‖² / 2σ²`` is dropped (every use is a softmax or an argmax over the cells),
+        which leaves one (…, 3) × (3, N) matrix product ``(x·c_i − ‖c_i‖²/2) / σ²``, coordinates taken from the
+        arena's centre. Its rounding, about 1e-7 · (‖x‖·‖c‖ + ‖c‖²/2) / σ² in the exponent, moves the fast
+        preset's targets (σ = 0.029 m) by up to 5e-4 in probability (7e-6 for a direct difference). Elsewhere
+        (a GPU, where float32 products may run in TF32 with 10-bit mantissas) the difference is taken directly.
         """
         mid = self.extent.mean(-1)
         c = self.centres - mid
-        inv = 1.0 / self.sigma_m**2
-        # [x, 1] @ [c / σ²; −‖c‖² / 2σ²]: a product with K = 3 is about twice as fast as addmm's bias copy
-        rhs = torch.cat([c.T * inv, (c * c).sum(-1, keepdim=True).T * (-0.5 * inv)])
         x = pos.reshape(-1, 2) - mid
-        a = torch.mm(torch.cat([x, torch.ones_like(x[:, :1])], 1), rhs)
+        inv = 1.0 / self.sigma_m**2
+        if pos.device.type != "cpu":
+            a = (x[:, None, :] - c).square_().sum(-1).mul_(-0.5 * inv)
+        else:
+            # [x, 1] @ [c / σ²; −‖c‖² / 2σ²]: a product with K = 3 is about twice as fast as addmm's bias copy
+            rhs = torch.cat([c.T * inv, (c * c).sum(-1, keepdim=True).T * (-0.5 * inv)])
+            a = torch.mm(torch.cat([x, torch.ones_like(x[:, :1])], 1), rhs)
         return a.view(*pos.shape[:-1], self.n_cells)
 
     @torch.no_grad()
@@ -123,13 +128,15 @@ class PlaceCells(nn.Module):
                 return nn.functional.one_hot(a.argmax(-1), self.n_cells).to(torch.float32)
             # exp() of arguments below about −87 takes a slow path on x86 (10-40 times slower: the target softmax
             # took 3 times as long), and entries near e^−87 times a gradient of 1e-5 are float32 subnormals, slow
-            # again downstream (slgcm.runtime). Entries more than 60 below their row's maximum are raised to
-            # e^−60 ≈ 9e-27 of it: at most 256 · 9e-27 of the probability mass moves.
-            a = a.sub_(a.amax(-1, keepdim=True)).clamp_min_(-60.0)
-            out = torch.softmax(a, dim=-1)
-            if self.targets == "dos":
-                # the surround's exponent is the centre's divided by surround_scale (the dropped constant too)
-                out = out - torch.softmax(a / self.surround_scale, dim=-1)
+            # again downstream (slgcm.runtime). Exponents more than 60 below their row's maximum are raised to
+            # −60: at most N · e^−60 ≈ N · 9e-27 of the probability mass moves.
+            a = a.sub_(a.amax(-1, keepdim=True))
+            # the surround's exponent is the centre's divided by surround_scale (the dropped constant too),
+            # clamped after the division so that its floor is e^−60 as well
+            surround = torch.softmax((a / self.surround_scale).clamp_min_(-60.0), -1) if self.targets == "dos" else None
+            out = torch.softmax(a.clamp_min_(-60.0), dim=-1)
+            if surround is not None:
+                out = out - surround
                 out = out - out.min(-1, keepdim=True).values
                 out = out / out.sum(-1, keepdim=True)
             return out

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import torch
 from torch import nn
+from torch.autograd.function import once_differentiable
 
 from slgcm.errors import ConfigError
 
@@ -73,13 +74,17 @@ class _ReadoutCE(torch.autograd.Function):
             # In z's dtype (bfloat16 under bf16 autocast, as nn.Linear would be), normalised in float32.
             # (.float() then log_softmax is twice as fast as log_softmax(..., dtype=float32) on a CPU)
             lp = torch.log_softmax(torch.addmm(b.to(z.dtype), z, w.to(z.dtype).T).float(), -1)
-            losses.append(-torch.dot(t.reshape(-1), lp.view(-1)) / rows)
+            # (t * lp).sum() rather than a dot product: torch.sum's pairwise summation keeps the loss to ~5e-9
+            # relative at 6.5 million terms, against 4e-5 for BLAS's dot
+            losses.append(-(t * lp).sum() / rows)
             logps.append(lp)
         ctx.save_for_backward(z, *targets, *weights, *logps)
         ctx.k = k
+        ctx.set_materialize_grads(False)  # an unused loss passes None, and its head is skipped
         return tuple(losses)
 
     @staticmethod
+    @once_differentiable
     def backward(ctx, *grads):
         k = ctx.k
         saved = ctx.saved_tensors
@@ -90,7 +95,12 @@ class _ReadoutCE(torch.autograd.Function):
             if g is None:
                 continue
             s = g / rows
-            d = lp.exp_().sub_(t)  # softmax − target; lp is not needed again
+            # softmax − target (not in place: lp must survive a retain_graph backward or one loss at a time)
+            d = lp.exp().sub_(t)
+            if z.dtype == torch.float16:
+                # float16 overflows at 65,504: scale before the products, as autocast's own backward would
+                d.mul_(s)
+                s = torch.ones((), dtype=d.dtype, device=d.device)
             dl = d.to(z.dtype)
             if ctx.needs_input_grad[0]:
                 part = (w * s).to(z.dtype)

@@ -54,8 +54,9 @@ def retain_freed_memory() -> bool:
     return _applied
 
 
-def flush_subnormals() -> bool:
-    """Treat float32/float64 subnormals as zero in this thread and the threads it starts later (x86 FTZ/DAZ).
+def flush_subnormals(enabled: bool = True) -> bool:
+    """Treat float32/float64 subnormals as zero (``enabled``) or as IEEE numbers again, in this thread and the
+    threads it starts later (x86 FTZ/DAZ).
 
     Returns
     -------
@@ -64,15 +65,16 @@ def flush_subnormals() -> bool:
     """
     import torch
 
-    return bool(torch.set_flush_denormal(True))
+    return bool(torch.set_flush_denormal(bool(enabled)))
 
 
 def tune_process(*, flush_denormal: bool = True) -> dict[str, bool]:
-    """Apply :func:`retain_freed_memory` and (unless ``flush_denormal=False``) :func:`flush_subnormals`.
+    """Apply :func:`retain_freed_memory` and :func:`flush_subnormals` (``flush_denormal=False`` turns flushing off).
 
     Returns
     -------
     dict
-        ``{"retain_freed_memory": bool, "flush_denormal": bool}``: which settings took effect.
+        ``{"retain_freed_memory": bool, "flush_denormal": bool}``: whether each setting is now in effect.
     """
-    return {"retain_freed_memory": retain_freed_memory(), "flush_denormal": flush_subnormals() if flush_denormal else False}
+    flushed = flush_subnormals(flush_denormal) and bool(flush_denormal)
+    return {"retain_freed_memory": retain_freed_memory(), "flush_denormal": flushed}
