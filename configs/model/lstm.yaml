@@ -11,6 +11,8 @@ net:
   forget_bias: 1.0
   # pytorch (uniform) or sonnet (truncated normal)
   init: pytorch
+  # none (Banino/DeepMind) or relu (non-negative linear layer, Sorscher et al.'s condition for hexagonal grids)
+  bottleneck_activation: none
 # L2 coefficient on the linear layer and readout weights (DeepMind's intended 1e-5 was never added to the loss)
 weight_decay: 0.0
 decayed: [bottleneck.weight, pc_head.weight, hd_head.weight]

@@ -93,7 +93,19 @@ def test_bottleneck_bias_option_and_dropout_only_in_training():
     assert not torch.equal(net(*args).pc_logits, net(*args).pc_logits)
 
 
-@pytest.mark.parametrize("kwargs", [dict(init="xavier"), dict(dropout=1.0)])
+def test_relu_bottleneck_is_the_rectified_linear_layer():
+    torch.manual_seed(1)
+    plain = GridCellNet(8, 3, hidden_size=6, bottleneck_size=5).eval()
+    relu = GridCellNet(8, 3, hidden_size=6, bottleneck_size=5, bottleneck_activation="relu").eval()
+    relu.load_state_dict(plain.state_dict())
+    args = (torch.randn(2, 4, 3), torch.softmax(torch.randn(2, 8), -1), torch.softmax(torch.randn(2, 3), -1))
+    a, b = plain(*args), relu(*args)
+    assert (a.bottleneck < 0).any()  # so that the rectification is visible
+    torch.testing.assert_close(b.bottleneck, a.bottleneck.clamp_min(0))
+    torch.testing.assert_close(b.pc_logits, relu.pc_head(a.bottleneck.clamp_min(0)))
+
+
+@pytest.mark.parametrize("kwargs", [dict(init="xavier"), dict(dropout=1.0), dict(bottleneck_activation="tanh")])
 def test_bad_options(kwargs):
     with pytest.raises(ConfigError, match="expected"):
         GridCellNet(8, 3, **kwargs)

@@ -34,7 +34,7 @@ class Features(NamedTuple):
     """What :meth:`GridCellNet.features` computes before the readouts (B trajectories of T steps)."""
 
     lstm: torch.Tensor  #: (B, T, hidden_size) LSTM hidden state
-    bottleneck: torch.Tensor  #: (B, T, bottleneck_size) linear-layer activations, before dropout
+    bottleneck: torch.Tensor  #: (B, T, bottleneck_size) linear-layer activations (after the ReLU if any), before dropout
     readout_input: torch.Tensor  #: (B, T, bottleneck_size) the same after dropout (equal to it in eval mode)
 
 
@@ -64,6 +64,9 @@ class GridCellNet(nn.Module):
     forget_bias : float
         Constant added to the forget-gate bias. Sonnet 1's ``LSTM`` adds +1 in every step; PyTorch's has none.
         Because the LSTM biases carry no weight decay, initialising the bias to +1 trains identically.
+    bottleneck_activation : {"none", "relu"}
+        ``none``: the linear layer of Banino et al. and DeepMind. ``relu``: non-negative activations, the
+        constraint under which Sorscher et al. (2023) derive hexagonal grids from centre-surround targets.
     init : {"pytorch", "sonnet"}
         ``pytorch``: PyTorch's defaults (uniform). ``sonnet``: truncated normal with σ = 1/√(in + hidden) for the
         LSTM (Sonnet ``gated_rnn.py``) and σ = 1/√fan_in for every linear layer, zero biases (Sonnet ``Linear``).
@@ -71,10 +74,14 @@ class GridCellNet(nn.Module):
 
     def __init__(self, n_place: int, n_hd: int, input_size: int = 3, hidden_size: int = 128,
                  bottleneck_size: int = 256, dropout: float = 0.5, bottleneck_bias: bool = False,
-                 forget_bias: float = 1.0, init: str = "pytorch"):
+                 forget_bias: float = 1.0, init: str = "pytorch", bottleneck_activation: str = "none"):
         super().__init__()
         if init not in INIT_SCHEMES:
             raise ConfigError(f"expected model.net.init in {INIT_SCHEMES}, got {init!r}")
+        if bottleneck_activation not in ("none", "relu"):
+            raise ConfigError(f"expected model.net.bottleneck_activation in ('none', 'relu'), got "
+                              f"{bottleneck_activation!r}")
+        self.bottleneck_activation = bottleneck_activation
         if not 0.0 <= dropout < 1.0:
             raise ConfigError(f"expected 0 <= dropout < 1, got {dropout}")
         self.hidden_size, self.forget_bias = hidden_size, forget_bias
@@ -141,6 +148,8 @@ class GridCellNet(nn.Module):
         h0, c0 = self.initial_state(pc0, hd0)
         lstm, _ = self.lstm(ego_vel, (h0.unsqueeze(0), c0.unsqueeze(0)))
         bottleneck = self.bottleneck(lstm)
+        if self.bottleneck_activation == "relu":
+            bottleneck = torch.relu(bottleneck)
         return Features(lstm, bottleneck, self.dropout(bottleneck))
 
     def readout(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
