@@ -12,6 +12,12 @@ from slgcm.errors import ConfigError
 EXTENT = [[-3.2, 3.2], [-1.0, 2.0]]
 
 
+def _softmax(v):
+    """Softmax over the last axis in float64, the independent reference for the ensembles."""
+    e = np.exp(v - v.max(-1, keepdims=True))
+    return e / e.sum(-1, keepdims=True)
+
+
 def test_place_centres_uniform_in_extent_and_seeded():
     a = PlaceCells(2000, 0.1, EXTENT, seed=0)
     b = PlaceCells(2000, 0.1, EXTENT, seed=0)
@@ -57,9 +63,7 @@ def test_narrow_place_targets_equal_eq1_in_float64(extent):
     pos = np.random.default_rng(3).uniform(extent[0][0], extent[0][1], size=(4000, 2)).astype(np.float32)
     got = pc.code(torch.as_tensor(pos)).numpy()
     d2 = ((pos.astype(np.float64)[:, None, :] - pc.centres.numpy().astype(np.float64)) ** 2).sum(-1)
-    a = -d2 / (2 * pc.sigma_m**2)
-    g = np.exp(a - a.max(-1, keepdims=True))
-    np.testing.assert_allclose(got, g / g.sum(-1, keepdims=True), atol=1e-3)
+    np.testing.assert_allclose(got, _softmax(-d2 / (2 * pc.sigma_m**2)), atol=1e-3)
 
 
 def test_place_dos_targets_match_sorscher_definition():
@@ -68,11 +72,7 @@ def test_place_dos_targets_match_sorscher_definition():
     got = pc.code(torch.as_tensor(pos, dtype=torch.float32)).numpy()
     d2 = ((pos[:, None, :] - pc.centres.numpy()) ** 2).sum(-1)
 
-    def sm(v):
-        e = np.exp(v - v.max(-1, keepdims=True))
-        return e / e.sum(-1, keepdims=True)
-
-    raw = sm(-d2 / (2 * 0.04)) - sm(-d2 / (2 * 2.0 * 0.04))
+    raw = _softmax(-d2 / (2 * 0.04)) - _softmax(-d2 / (2 * 2.0 * 0.04))
     raw = raw - raw.min(-1, keepdims=True)
     want = raw / raw.sum(-1, keepdims=True)
     np.testing.assert_allclose(got, want, atol=1e-5)
@@ -86,11 +86,7 @@ def test_dos_with_a_wide_surround_matches_the_unclamped_definition():
     got = pc.code(torch.as_tensor(pos)).numpy()
     d2 = ((pos.astype(np.float64)[:, None, :] - pc.centres.numpy().astype(np.float64)) ** 2).sum(-1)
 
-    def sm(v):
-        e = np.exp(v - v.max(-1, keepdims=True))
-        return e / e.sum(-1, keepdims=True)
-
-    raw = sm(-d2 / (2 * 0.25)) - sm(-d2 / (2 * 8.0 * 0.25))
+    raw = _softmax(-d2 / (2 * 0.25)) - _softmax(-d2 / (2 * 8.0 * 0.25))
     raw = raw - raw.min(-1, keepdims=True)
     np.testing.assert_allclose(got, raw / raw.sum(-1, keepdims=True), atol=1e-6)
 

@@ -82,9 +82,7 @@ class PlaceCells(nn.Module):
         g = torch.linspace(0.0, 1.0, 24)
         lo, hi = self.extent[:, 0], self.extent[:, 1]
         probe = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2) * (hi - lo) + lo
-        a = self._log_gauss(probe)
-        raw = torch.softmax(a, -1) - torch.softmax(a / self.surround_scale, -1)
-        mass = (raw - raw.min(-1, keepdim=True).values).sum(-1).min()
+        mass = self._centre_minus_surround(self._log_gauss(probe)).sum(-1).min()
         if not mass >= 0.01:
             raise ConfigError(
                 f"expected difference-of-softmaxes targets with a centre-surround profile, got sigma_m = "
@@ -95,10 +93,11 @@ class PlaceCells(nn.Module):
             )
 
     def _log_gauss(self, pos: torch.Tensor) -> torch.Tensor:
-        """``−‖x − c_i‖² / 2σ²`` up to a constant per position, shape (..., N), for positions (..., 2) in metres.
+        """``−‖x − c_i‖² / 2σ²`` shifted so that each position's maximum is 0, shape (..., N), for positions
+        (..., 2) in metres.
 
-        On a CPU the constant ``−‖x‖² / 2σ²`` is dropped (every use is a softmax or an argmax over the cells),
-        which leaves one (…, 3) × (3, N) matrix product ``(x·c_i − ‖c_i‖²/2) / σ²``, coordinates taken from the
+        On a CPU the constant ``−‖x‖² / 2σ²`` is dropped before the shift (every use is a softmax or an argmax
+        over the cells), which leaves one (…, 3) × (3, N) matrix product ``(x·c_i − ‖c_i‖²/2) / σ²``, coordinates taken from the
         arena's centre. Its rounding, about 1e-7 · (‖x‖·‖c‖ + ‖c‖²/2) / σ² in the exponent, moves the fast
         preset's targets (σ = 0.029 m) by up to 5e-4 in probability (7e-6 for a direct difference). Elsewhere
         (a GPU, where float32 products may run in TF32 with 10-bit mantissas) the difference is taken directly.
@@ -113,7 +112,14 @@ class PlaceCells(nn.Module):
             # [x, 1] @ [c / σ²; −‖c‖² / 2σ²]: a product with K = 3 is about twice as fast as addmm's bias copy
             rhs = torch.cat([c.T * inv, (c * c).sum(-1, keepdim=True).T * (-0.5 * inv)])
             a = torch.mm(torch.cat([x, torch.ones_like(x[:, :1])], 1), rhs)
-        return a.view(*pos.shape[:-1], self.n_cells)
+        return a.sub_(a.amax(-1, keepdim=True)).view(*pos.shape[:-1], self.n_cells)
+
+    def _centre_minus_surround(self, a: torch.Tensor) -> torch.Tensor:
+        """Difference of softmaxes of the shifted exponents ``a`` (..., N), raised to be non-negative (not
+        renormalised). The surround's exponent is the centre's divided by surround_scale (the dropped constant
+        too); each is floored at −60 after the division (see :meth:`code`)."""
+        raw = torch.softmax(a.clamp_min(-60.0), -1) - torch.softmax((a / self.surround_scale).clamp_min_(-60.0), -1)
+        return raw - raw.min(-1, keepdim=True).values
 
     @torch.no_grad()
     def code(self, pos: torch.Tensor) -> torch.Tensor:
@@ -130,16 +136,10 @@ class PlaceCells(nn.Module):
             # took 3 times as long), and entries near e^−87 times a gradient of 1e-5 are float32 subnormals, slow
             # again downstream (slgcm.runtime). Exponents more than 60 below their row's maximum are raised to
             # −60: at most N · e^−60 ≈ N · 9e-27 of the probability mass moves.
-            a = a.sub_(a.amax(-1, keepdim=True))
-            # the surround's exponent is the centre's divided by surround_scale (the dropped constant too),
-            # clamped after the division so that its floor is e^−60 as well
-            surround = torch.softmax((a / self.surround_scale).clamp_min_(-60.0), -1) if self.targets == "dos" else None
-            out = torch.softmax(a.clamp_min_(-60.0), dim=-1)
-            if surround is not None:
-                out = out - surround
-                out = out - out.min(-1, keepdim=True).values
-                out = out / out.sum(-1, keepdim=True)
-            return out
+            if self.targets == "dos":
+                raw = self._centre_minus_surround(a)
+                return raw / raw.sum(-1, keepdim=True)
+            return torch.softmax(a.clamp_min_(-60.0), dim=-1)
 
     def decode(self, probs: torch.Tensor, k: int = 3) -> torch.Tensor:
         """Position (..., 2) in metres: the mean of the centres of the k most probable cells."""
