@@ -84,12 +84,13 @@ class PlaceCells(nn.Module):
         probe = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2) * (hi - lo) + lo
         mass = self._centre_minus_surround(self._log_gauss(probe)).sum(-1).min()
         if not mass >= 0.01:
+            wide = 0.5 * side / np.sqrt(self.n_cells)  # half the centre spacing
             raise ConfigError(
                 f"expected difference-of-softmaxes targets with a centre-surround profile, got sigma_m = "
                 f"{self.sigma_m:.3g} m, too narrow for {self.n_cells} cells in a {side:g} m arena (centre and "
                 f"surround are both about the nearest cell, leaving {float(mass):.2g} of the mass to renormalise); "
-                f"use a wider field, at least about {0.5 * side / np.sqrt(self.n_cells):.2f} m (e.g. "
-                f"cells.place.sigma_m=0.12 cells.place.sigma_ref_side_m=2.2), or cells.place.targets=softmax"
+                f"use a wider field, at least about {wide:.2f} m (cells.place.sigma_m={wide:.2f} "
+                f"cells.place.sigma_ref_side_m=null), more cells (cells.place.n_cells), or cells.place.targets=softmax"
             )
 
     def _log_gauss(self, pos: torch.Tensor) -> torch.Tensor:
