@@ -206,3 +206,36 @@ def test_a_nan_loss_stops_training_with_a_clear_error():
     batch["ego_vel"][0, 1, 0] = float("nan")  # one bad input sample poisons the loss
     with pytest.raises(TrainingError, match="expected a finite loss, got nan"):
         m.training_step(batch, 0)
+
+
+def test_a_deferred_loss_check_names_the_first_non_finite_step():
+    """On an accelerator the finiteness of the loss is read on logged steps and before checkpoints only (no
+    device sync per step); forced on here, the error still names the first bad step and its losses."""
+    from types import SimpleNamespace
+
+    from slgcm.ensembles import HeadDirectionCells, PlaceCells
+    from slgcm.errors import TrainingError
+    from slgcm.module import GridCellModule
+
+    torch.manual_seed(0)
+    place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
+    m = GridCellModule(GridCellNet(8, 4, hidden_size=6, bottleneck_size=5), place,
+                       HeadDirectionCells(4, 20.0, seed=0), optimizer=None)
+    m.defer_loss_check = True
+    m._trainer = SimpleNamespace(global_step=0, log_every_n_steps=5)  # steps 4, 9, ... are logged
+    good = {"ego_vel": torch.randn(2, 3, 3), "init_pos": torch.rand(2, 2) - 0.5, "init_hd": torch.zeros(2),
+            "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
+    bad = {k: v.clone() for k, v in good.items()}
+    bad["ego_vel"][1, 2, 1] = float("nan")
+    for step, batch in enumerate([good, good, bad, good]):  # step 3 is finite again: the first bad one is kept
+        m._trainer.global_step = step
+        m.training_step(batch, step)  # steps 0-3 are not logged, so nothing is read yet
+    with pytest.raises(TrainingError, match="got nan at step 2 "):
+        m.on_save_checkpoint({})  # no checkpoint of NaN weights
+    m._trainer.global_step = 4
+    with pytest.raises(TrainingError, match="got nan at step 2 "):
+        m.training_step(good, 4)
+    fresh = GridCellModule(m.net, place, m.hd, optimizer=None)
+    fresh.defer_loss_check = True
+    fresh._nonfinite.record(0, m.losses(good, m.features(good).readout_input))
+    fresh._nonfinite.raise_if_seen()  # all finite: nothing to raise

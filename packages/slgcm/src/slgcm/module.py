@@ -13,12 +13,38 @@ from slgcm.errors import ConfigError, TrainingError
 from slgcm.loss import DEFAULT_DECAYED, l2_penalty, readout_cross_entropy
 from slgcm.model import Features, GridCellNet, NetOutput
 
-__all__ = ["GridCellModule", "wrap_angle"]
+__all__ = ["GridCellModule", "NonFiniteWatch", "wrap_angle"]
 
 
 def wrap_angle(a: torch.Tensor) -> torch.Tensor:
     """Wrap angles (rad) to [−π, π)."""
     return torch.remainder(a + math.pi, 2 * math.pi) - math.pi
+
+
+class NonFiniteWatch:
+    """The first training step whose loss was not finite, kept on the loss's device so that recording it does not
+    synchronise with an accelerator; :meth:`raise_if_seen` reads it (one synchronisation) and raises."""
+
+    def __init__(self):
+        self.first: torch.Tensor | None = None  # [step, loss, place, head direction]; step −1 while all finite
+
+    def record(self, step: int, terms: dict[str, torch.Tensor]) -> None:
+        vals = torch.stack([terms["loss"], terms["loss_pc"], terms["loss_hd"]]).detach().float()
+        # float32 holds every step number exactly up to 2^24 (16.7 million steps)
+        row = torch.cat([torch.full_like(vals[:1], float(step)), vals])
+        if self.first is None or self.first.device != row.device:
+            self.first = torch.full_like(row, -1.0)
+        seen = self.first[0] >= 0
+        self.first = torch.where(seen | torch.isfinite(vals[0]), self.first, row)
+
+    def raise_if_seen(self) -> None:
+        if self.first is None or not bool(self.first[0] >= 0):
+            return
+        step, loss, pc, hd = self.first.tolist()
+        raise TrainingError(
+            f"expected a finite loss, got {loss} at step {int(step)} (place {pc}, head direction {hd}); lower "
+            f"optim.lr, clip the gradients (trainer.gradient_clip_val) or check the cell targets (cells.*)"
+        )
 
 
 class GridCellModule(L.LightningModule):
@@ -65,6 +91,10 @@ class GridCellModule(L.LightningModule):
         self.weight_decay, self.decayed, self.decode_k = float(weight_decay), tuple(decayed), int(decode_k)
         self.register_buffer("input_noise_std", torch.as_tensor(list(input_noise_std), dtype=torch.float32))
         self.run_config = run_config or {}
+        self._nonfinite = NonFiniteWatch()
+        #: read the loss's finiteness on logged steps and checkpoints only: None on accelerators (training_step),
+        #: True everywhere (the tests use it to exercise that path on a CPU), False never
+        self.defer_loss_check: bool | None = None
 
     def features(self, batch: dict[str, torch.Tensor]) -> Features:
         """LSTM states and linear-layer activations for a batch (keys ``init_pos``, ``init_hd``, ``ego_vel``);
@@ -102,16 +132,20 @@ class GridCellModule(L.LightningModule):
     def training_step(self, batch, batch_idx):
         terms = self.losses(batch, self.features(batch).readout_input)
         trainer = self._trainer
-        if not torch.isfinite(terms["loss"]):  # stop at once: every later step and checkpoint would be NaN too
-            step = trainer.global_step if trainer is not None else "?"
-            raise TrainingError(
-                f"expected a finite loss, got {terms['loss'].item()} at step {step} (place {terms['loss_pc'].item()}, "
-                f"head direction {terms['loss_hd'].item()}); lower optim.lr, clip the gradients "
-                f"(trainer.gradient_clip_val) or check the cell targets (cells.*)"
-            )
+        step = trainer.global_step if trainer is not None else 0
+        log_now = trainer is None or (step + 1) % max(1, trainer.log_every_n_steps) == 0
+        # Stop at the first non-finite loss: every later step and checkpoint would be NaN too. Reading the flag
+        # is free on a CPU but waits for the whole queued step on an accelerator, so there it is recorded on the
+        # device and read on logged steps and before every checkpoint.
+        self._nonfinite.record(step, terms)
+        defer = self.defer_loss_check
+        if defer is None:
+            defer = terms["loss"].device.type != "cpu"
+        if log_now or not defer:
+            self._nonfinite.raise_if_seen()
         # Lightning's log_dict costs ~1 ms per call on a CPU, and its loggers only write the steps where
         # (step + 1) % log_every_n_steps == 0, so the other steps need not log at all.
-        if trainer is None or (trainer.global_step + 1) % max(1, trainer.log_every_n_steps) == 0:
+        if log_now:
             self.log_dict({f"train/{k}": v.detach() for k, v in terms.items()}, on_step=True, on_epoch=False,
                           prog_bar=False, batch_size=batch["ego_vel"].shape[0])
         return terms["loss"]
@@ -134,7 +168,11 @@ class GridCellModule(L.LightningModule):
         return {"optimizer": optimizer,
                 "lr_scheduler": {"scheduler": self.scheduler_fn(optimizer), "interval": self.scheduler_interval}}
 
+    def on_train_end(self) -> None:
+        self._nonfinite.raise_if_seen()
+
     def on_save_checkpoint(self, checkpoint: dict) -> None:
+        self._nonfinite.raise_if_seen()  # never write NaN weights as a checkpoint to resume from
         checkpoint["slgcm"] = {
             "config": self.run_config,
             "seed": self.run_config.get("seed"),
