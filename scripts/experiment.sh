@@ -46,9 +46,12 @@ else
   printf '%s' "${overrides[*]}" > "$marker"
 fi
 
-if newer "$ckpt" "$run/acts.h5"; then
+# The target null (random mixtures of the place-cell targets at the same positions) is written beside the export:
+# with centre-surround targets such mixtures alone score high on gridness (docs/results.md).
+if newer "$ckpt" "$run/acts.h5" || [[ ! -f "$run/target_null.h5" ]]; then
   say "export"
-  run "$BIN/slgcm-export" "$ckpt" --data "$data" --split eval --max-trajectories "$N_SCORE" --out "$run/acts.h5"
+  run "$BIN/slgcm-export" "$ckpt" --data "$data" --split eval --max-trajectories "$N_SCORE" --out "$run/acts.h5" \
+    --target-null "$run/target_null.h5"
 else say "export: up to date ($run/acts.h5)"; fi
 
 if newer "$ckpt" "$run/eval/decoding_error.csv"; then
@@ -59,8 +62,9 @@ else say "evaluate: up to date ($run/eval)"; fi
 if newer "$run/acts.h5" "$run/report/report.html"; then
   say "score and report"
   extra=()
-  null=$run/snapshots/step_00000000.npz
-  [[ -f "$null" ]] && extra+=(--null "$null")
+  for null in "$run/snapshots/step_00000000.npz" "$run/target_null.h5"; do
+    [[ -f "$null" ]] && extra+=(--null "$null")
+  done
   for f in "$run/eval/training_curves.png" "$run/eval/decoding_error.png"; do [[ -f "$f" ]] && extra+=(--figure "$f"); done
   run "$BIN/gridstats" report "$run/acts.h5" --out "$run/report" --shuffles "$SHUFFLES" "${extra[@]}"
 else

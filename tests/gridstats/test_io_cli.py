@@ -256,3 +256,42 @@ def test_sac_figure_follows_nan_mode(tmp_path, arrays, monkeypatch):
                                  "--nan-mode", "zero"])  # fmt: skip
     assert r.exit_code == 0, r.output
     assert seen == [{"nan_mode": "zero"}]
+
+
+def test_cli_several_null_files_raise_every_bar_to_the_strictest(tmp_path, arrays, rng):
+    """--null twice: each unit's bar is the larger of the two nulls' 95th percentiles, per score."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    np.savez(tmp_path / "a.npz", **arrays)
+    weak = dict(arrays, activations=rng.standard_normal(arrays["activations"].shape).astype(np.float32))
+    # a strong null: the units themselves, so its 95th percentile is near the top of their own scores
+    np.savez(tmp_path / "weak.npz", **weak)
+    np.savez(tmp_path / "strong.npz", **arrays)
+    bars = {}
+    for name, nulls in {"weak": ["weak"], "strong": ["strong"], "both": ["weak", "strong"]}.items():
+        out = tmp_path / f"{name}.parquet"
+        args = ["score", str(tmp_path / "a.npz"), "--out", str(out)]
+        for n in nulls:
+            args += ["--null", str(tmp_path / f"{n}.npz")]
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 0, r.output
+        meta = json.loads(pq.read_table(out).schema.metadata[b"gridstats"])
+        bars[name] = {k: v["95"] for k, v in meta["null"].items()}
+        if name == "both":
+            assert meta["source"]["null_files"] == [str(tmp_path / "weak.npz"), str(tmp_path / "strong.npz")]
+    for k in bars["both"]:
+        want = np.nanmax([bars["weak"][k], bars["strong"][k]])
+        assert bars["both"][k] == pytest.approx(want), k
+    assert any(bars["strong"][k] > bars["weak"][k] for k in bars["both"])  # the two nulls really differ
+
+
+def test_merge_null_thresholds_keeps_the_larger_bar_and_ignores_nan():
+    from gridstats import merge_null_thresholds
+
+    a = {"score_60": {95: 0.5, 99: 0.9}, "mvl": {95: float("nan")}}
+    b = {"score_60": {95: 0.7, 99: 0.6}, "mvl": {95: 0.2}, "border": {95: 0.1}}
+    m = merge_null_thresholds(a, b)
+    assert m == {"score_60": {95: 0.7, 99: 0.9}, "mvl": {95: 0.2}, "border": {95: 0.1}}
+    assert a["score_60"][95] == 0.5  # inputs untouched

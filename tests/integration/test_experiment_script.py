@@ -55,8 +55,11 @@ def test_headline_agrees_with_the_files_it_summarises(done):
     t = pq.read_table(run / "report" / "scores.parquet")
     s60, bar = np.asarray(t["score_60"]), np.asarray(t["grid_threshold"])
     assert s["n_units"] == 32 and s["n_above_null_grid"] == int((s60 >= bar).sum())
-    # the untrained network (step-0 snapshot) is the null file; 2 shuffles as asked
-    assert s["null_file"].endswith("snapshots/step_00000000.npz") and s["n_shuffles"] == 2
+    # the nulls: the untrained network (step-0 snapshot) and random mixtures of the targets; 2 shuffles as asked
+    assert [Path(f).name for f in s["null_files"]] == ["step_00000000.npz", "target_null.h5"]
+    assert s["n_shuffles"] == 2
+    with h5py.File(run / "target_null.h5") as f:
+        assert f["activations"].shape == (6, 20, 32) and f["null"][()].decode() == "target_mixture"
     with h5py.File(run / "acts.h5") as f:
         assert f["activations"].shape[0] == 6  # N_SCORE trajectories
         err = np.linalg.norm(f["decoded_positions"][()] - f["positions"][()], axis=-1) * 100

@@ -191,3 +191,30 @@ def test_export_and_eval_refuse_another_dt_or_arena(trained, make_dataset, tmp_p
     with pytest.raises(ConfigError, match=msg):
         evaluate(trained, other)
     assert not list(tmp_path.glob("*.h5")) and not list(tmp_path.glob(".*tmp*"))
+
+
+def test_target_null_is_a_random_mixture_of_the_place_code(trained, dataset_parquet, tmp_path):
+    """--target-null: each null unit is Σ_i w_iu · target_i(x) at the exported positions; checked against the
+    Gaussian-mixture posterior computed here in float64 from the stored centres and width."""
+    from slgcm.export import mixture_weights
+
+    acts = export_activations(trained, dataset_parquet, tmp_path / "acts.npz", batch_size=5,
+                              target_null=tmp_path / "null.npz", null_seed=3)
+    d, z = _read(acts), _read(tmp_path / "null.npz")
+    assert set(z) >= {"activations", "positions", "headings", "traj_id", "null", "null_seed", "extent", "config"}
+    assert str(z["null"]) == "target_mixture" and int(z["null_seed"]) == 3
+    np.testing.assert_array_equal(z["positions"], d["positions"])
+    np.testing.assert_array_equal(z["headings"], d["headings"])
+    c, s = d["place_cell_centres"], float(d["place_cell_sigma_m"])
+    e = -((d["positions"][..., None, :] - c) ** 2).sum(-1) / (2 * s * s)  # smoke preset: Gaussian targets
+    code = np.exp(e - e.max(-1, keepdims=True))
+    code /= code.sum(-1, keepdims=True)
+    w = mixture_weights(len(c), d["activations"].shape[-1], 3)
+    assert w.shape == (len(c), 32) and abs(w.std() * np.sqrt(len(c)) - 1) < 0.2
+    np.testing.assert_allclose(z["activations"], code @ w, atol=2e-5)
+    assert not np.allclose(mixture_weights(len(c), 32, 4), w)  # the seed matters
+    from slgcm.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="other than the export itself"):
+        export_activations(trained, dataset_parquet, tmp_path / "same.npz", target_null=tmp_path / "same.npz")
+    assert not (tmp_path / "same.npz").exists() and not list(tmp_path.glob(".*tmp*"))

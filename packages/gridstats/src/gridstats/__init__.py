@@ -12,7 +12,7 @@ from .headdirection import hd_scores
 from .information import spatial_information
 from .peaks import sac_peaks
 from .ratemaps import ratemaps, smooth_maps
-from .shuffle import null_thresholds, shuffle_thresholds
+from .shuffle import merge_null_thresholds, null_thresholds, shuffle_thresholds
 from .table import Thresholds, classify, score
 
 __version__ = "0.1.0"
@@ -27,6 +27,7 @@ __all__ = [
     "field_labels",
     "grid_scores",
     "hd_scores",
+    "merge_null_thresholds",
     "null_thresholds",
     "ratemaps",
     "ring_correlations",

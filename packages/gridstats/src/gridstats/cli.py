@@ -28,7 +28,8 @@ SIGMA = typer.Option(0.0, "--sigma", min=0.0, help="NaN-aware Gaussian smoothing
 HD_BINS = typer.Option(36, "--hd-bins", min=4, help="Head-direction bins over 360 degrees.")
 NAN_MODE = typer.Option("exclude", "--nan-mode", help="SAC: 'exclude' unvisited bins, or 'zero' (DeepMind).")
 NULL = typer.Option(
-    None, "--null", help="Null activations file (e.g. the untrained network): units must also beat its 95th percentile."
+    None, "--null", help="Null activations file (e.g. the untrained network): units must also beat its 95th "
+    "percentile. Repeatable: units must beat every null's.",
 )
 SHUFFLES = typer.Option(0, "--shuffles", min=0, help="Circular-shift shuffles for per-unit 95th/99th percentiles.")
 SEED = typer.Option(0, "--seed", help="Seed of the shuffles (recorded in the table's metadata).")
@@ -69,7 +70,7 @@ def _progress():
 
 def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, shuffles=0, seed=0, progress=None):
     from . import io
-    from .shuffle import null_thresholds, shuffle_thresholds
+    from .shuffle import merge_null_thresholds, null_thresholds, shuffle_thresholds
     from .table import score
 
     def step(task, text):
@@ -77,7 +78,8 @@ def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, 
             progress.update(task, description=text)
             progress.advance(task)
 
-    task = progress.add_task("reading", total=3 + (null is not None) + (shuffles > 0)) if progress else None
+    nulls = [] if null is None else [null] if isinstance(null, (str, Path)) else list(null)
+    task = progress.add_task("reading", total=3 + len(nulls) + (shuffles > 0)) if progress else None
     data = io.read_activations(file, extent=_parse_extent(extent))
     if data["extent"] is None:
         from .ratemaps import default_extent
@@ -85,10 +87,11 @@ def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, 
         data["extent"] = default_extent(data["positions"])
     kw = dict(bins=bins, extent=data["extent"], sigma=sigma, hd_bins=hd_bins, nan_mode=nan_mode)
     null_thr = None
-    if null is not None:
-        step(task, f"scoring null file {Path(null).name}")
-        nd = io.read_activations(null, extent=data["extent"])
-        null_thr = null_thresholds(score(nd["positions"], nd["headings"], nd["activations"], **kw))
+    for path in nulls:
+        step(task, f"scoring null file {Path(path).name}")
+        nd = io.read_activations(path, extent=data["extent"])
+        thr = null_thresholds(score(nd["positions"], nd["headings"], nd["activations"], **kw))
+        null_thr = thr if null_thr is None else merge_null_thresholds(null_thr, thr)
     shuf = None
     if shuffles > 0:
         step(task, f"{shuffles} shuffles")
@@ -99,7 +102,8 @@ def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, 
             progress=(lambda i, n: progress.update(sub, completed=i)) if progress else None,
         )  # fmt: skip
     step(task, "scoring")
-    source = {"file": str(file), "null_file": None if null is None else str(null), "config": data["config"]}
+    source = {"file": str(file), "null_file": " and ".join(map(str, nulls)) or None,
+              "null_files": [str(p) for p in nulls], "config": data["config"]}
     table = score(data["positions"], data["headings"], data["activations"], null=null_thr, shuffle=shuf,
                   source=source, **kw)  # fmt: skip
     step(task, "done")
@@ -136,7 +140,7 @@ def score_cmd(
     sigma: float = SIGMA,
     hd_bins: int = HD_BINS,
     nan_mode: str = NAN_MODE,
-    null: Path = NULL,
+    null: list[Path] | None = NULL,
     shuffles: int = SHUFFLES,
     seed: int = SEED,
 ):
@@ -198,7 +202,7 @@ def report_cmd(
     sigma: float = SIGMA,
     hd_bins: int = HD_BINS,
     nan_mode: str = NAN_MODE,
-    null: Path = NULL,
+    null: list[Path] | None = NULL,
     shuffles: int = SHUFFLES,
     seed: int = SEED,
     figure: Annotated[

@@ -14,7 +14,7 @@ from .headdirection import hd_scores
 from .information import spatial_information
 from .ratemaps import _bin_index, _split_samples, binned_sums, default_extent, maps_from_sums
 
-__all__ = ["shuffle_thresholds", "null_thresholds", "NULL_SCORES"]
+__all__ = ["shuffle_thresholds", "null_thresholds", "merge_null_thresholds", "NULL_SCORES"]
 
 # Scores that get a null threshold (a unit is classified by the first three and "mvl").
 NULL_SCORES = ("score_60", "score_90", "border", "mvl", "spatial_info")
@@ -142,6 +142,18 @@ def _one_shuffle(i, s, index, act, ny, nx, ext, hd, hd_bins, null, kw):
     null["spatial_info"][i] = spatial_information(maps, occ)
     if hd is not None:
         null["mvl"][i] = hd_scores(np.roll(hd, -s), act, bins=hd_bins, rayleigh=False)["mvl"]
+
+
+def merge_null_thresholds(a, b):
+    """The stricter of two :func:`null_thresholds` results: per score and percentile the larger bar (a score
+    present in one only keeps its bar)."""
+    out = {k: dict(v) for k, v in a.items()}
+    for k, bars in b.items():
+        mine = out.setdefault(k, {})
+        for p, t in bars.items():
+            # NaN (a null with no finite score) must not lower or erase a bar
+            mine[p] = t if p not in mine or np.isnan(mine[p]) else mine[p] if np.isnan(t) else max(mine[p], t)
+    return out
 
 
 def null_thresholds(table, *, percentiles=(95, 99)):

@@ -42,8 +42,8 @@ def headline(table, *, side_m, decoded_positions=None, positions=None):
         (units whose 60° gridness reaches their bar); ``spacing_above_null_m`` (list of those units'
         spacings, metres) with its median ``median_spacing_above_null_m`` and
         ``median_spacing_above_null_frac`` (of ``side_m``); ``n_grid``, ``n_border``, ``n_hd`` (classes);
-        ``n_above_null_border``, ``n_above_null_hd``; ``null_file`` and ``n_shuffles`` (the nulls behind the
-        bars); and, with
+        ``n_above_null_border``, ``n_above_null_hd``; ``null_file`` (the null files joined by " and "),
+        ``null_files`` (their list) and ``n_shuffles`` (the nulls behind the bars); and, with
         positions, ``median_decoding_error_cm`` and ``mean_decoding_error_cm``.
     """
     col = {k: np.asarray(table[k]) for k in table.column_names if k != "class"}
@@ -68,6 +68,7 @@ def headline(table, *, side_m, decoded_positions=None, positions=None):
         "n_above_null_border": int(above_b.sum()),
         "n_above_null_hd": int(above_hd.sum()),
         "null_file": (meta.get("source") or {}).get("null_file"),
+        "null_files": (meta.get("source") or {}).get("null_files") or [],
         "n_shuffles": int((meta.get("shuffle") or {}).get("n_shuffles") or 0),
     }
     out["median_spacing_above_null_frac"] = out["median_spacing_above_null_m"] / float(side_m)
@@ -91,7 +92,9 @@ def format_headline(s):
         f"(above null: {s['n_above_null_border']} on border score, {s['n_above_null_hd']} on head direction)",
     ]
     nulls = [f"{s['n_shuffles']} shuffles"] if s["n_shuffles"] else []
-    if s["null_file"]:
+    if len(s.get("null_files") or []) > 1:
+        nulls.append("null files " + " and ".join(s["null_files"]))
+    elif s["null_file"]:
         nulls.append(f"null file {s['null_file']}")
     lines.append("null threshold: 95th percentile of " + (" and of ".join(nulls) if nulls else "no null (fixed bar only)"))
     if "median_decoding_error_cm" in s:

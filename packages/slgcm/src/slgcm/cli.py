@@ -33,13 +33,17 @@ def export(
     split: Annotated[str, typer.Option("--split", help="dataset split")] = "eval",
     batch_size: Annotated[int, typer.Option("--batch-size", help="trajectories per forward pass")] = 500,
     max_trajectories: Annotated[int | None, typer.Option("--max-trajectories", help="first n only")] = None,
+    target_null: Annotated[Path | None, typer.Option(
+        "--target-null", help="also write a null file for gridstats --null: random linear mixtures of the place-cell "
+        "targets at the same positions, as many as the linear layer has units (docs/activations.md)")] = None,
+    null_seed: Annotated[int, typer.Option("--null-seed", help="seed of the --target-null mixture weights")] = 0,
 ) -> None:
     """Write linear-layer and LSTM activations, true and decoded poses per step (docs/activations.md)."""
     from slgcm.export import export_activations
 
     try:
         path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
-                                  max_trajectories=max_trajectories)
+                                  max_trajectories=max_trajectories, target_null=target_null, null_seed=null_seed)
     except (SlgcmError, OSError) as exc:
         _fail("slgcm-export", exc)
     print(path)

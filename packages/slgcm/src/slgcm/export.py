@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from collections.abc import Iterator
 from pathlib import Path
@@ -17,7 +18,7 @@ from slgcm.model import GridCellNet
 from slgcm.writers import open_writer
 
 __all__ = ["EXPORT_FIELDS", "run_network", "iter_split", "export_activations", "export_shapes", "export_meta",
-           "check_compatible"]
+           "check_compatible", "mixture_weights", "target_mixture"]
 
 #: Dataset fields an export reads.
 EXPORT_FIELDS = ("traj_id", "init_pos", "init_hd", "ego_vel", "target_pos", "target_hd")
@@ -61,6 +62,34 @@ def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, blo
     arrays = {k: v.float().cpu().numpy() for k, v in arrays.items()}
     arrays["traj_id"] = traj_id
     return arrays
+
+
+def mixture_weights(n_cells: int, n_units: int, seed: int) -> np.ndarray:
+    """Random readout weights (n_cells, n_units) float32, i.i.d. N(0, 1/n_cells), from ``seed``."""
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(7,)))
+    return (rng.standard_normal((n_cells, n_units)) / np.sqrt(n_cells)).astype(np.float32)
+
+
+@torch.no_grad()
+def target_mixture(place: PlaceCells, positions: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Random linear mixtures of the place-cell targets: the *target null* of a run.
+
+    Any linear read-out of the target code inherits its spatial scale, so with centre-surround (``dos``) targets
+    random mixtures are band-limited maps whose 60° gridness is often high (a quarter of 256 mixtures of the 0.30 m
+    DoS code beat 0.37). A trained unit counts as grid-like only when it beats these too (docs/results.md).
+
+    Parameters
+    ----------
+    place : PlaceCells
+    positions : numpy.ndarray of shape (..., 2), metres
+    weights : numpy.ndarray of shape (P, U), from :func:`mixture_weights`
+
+    Returns
+    -------
+    numpy.ndarray of shape (..., U) float32
+    """
+    code = place.code(torch.as_tensor(np.asarray(positions, dtype=np.float32), device=place.centres.device))
+    return (code @ torch.as_tensor(weights, device=code.device)).cpu().numpy()
 
 
 def export_shapes(net: GridCellNet, T: int) -> dict[str, tuple[int, ...]]:
@@ -138,7 +167,8 @@ def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
 
 
 def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | Path, split: str = "eval",
-                       batch_size: int = 500, max_trajectories: int | None = None) -> Path:
+                       batch_size: int = 500, max_trajectories: int | None = None,
+                       target_null: str | Path | None = None, null_seed: int = 0) -> Path:
     """Write the activations of a trained network over one split of a dataset.
 
     Parameters
@@ -154,6 +184,12 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
         Trajectories per forward pass; memory is O(batch_size), not O(split).
     max_trajectories : int or None
         Export only the first n trajectories of the split.
+    target_null : path or None
+        Also write, in the same format, a null activations file for ``gridstats --null``: as many units as the
+        linear layer, each a random linear mixture of the place-cell targets (:func:`target_mixture`) at the same
+        positions, with ``null = "target_mixture"`` and ``null_seed`` among its constant keys.
+    null_seed : int
+        Seed of the mixture weights.
 
     Returns
     -------
@@ -173,8 +209,25 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
     velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")
     meta = export_meta(loaded.place, loaded.hd, manifest.extent, loaded.config, loaded.seed, loaded.global_step,
                        manifest.dt, split)
-    with open_writer(out, n, export_shapes(loaded.net, manifest.T), meta) as writer:
+    with contextlib.ExitStack() as stack:
+        writer = stack.enter_context(open_writer(out, n, export_shapes(loaded.net, manifest.T), meta))
+        null_writer, weights = None, None
+        if target_null is not None:
+            if Path(target_null).resolve() == Path(out).resolve():
+                raise ConfigError(f"expected a target-null file other than the export itself, got {target_null}")
+            shapes = {k: v for k, v in export_shapes(loaded.net, manifest.T).items()
+                      if k in ("activations", "positions", "headings", "traj_id")}
+            null_meta = dict(meta, null="target_mixture", null_seed=np.int64(null_seed))
+            null_writer = stack.enter_context(open_writer(target_null, n, shapes, null_meta))
+            weights = mixture_weights(loaded.place.n_cells, shapes["activations"][-1], null_seed)
         for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=n,
                                 velocity_field=velocity_field):
-            writer.write(run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k))
-        return writer.close()
+            arrays = run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k)
+            writer.write(arrays)
+            if null_writer is not None:
+                null_writer.write({"activations": target_mixture(loaded.place, arrays["positions"], weights),
+                                   **{k: arrays[k] for k in ("positions", "headings", "traj_id")}})
+        path = writer.close()
+        if null_writer is not None:
+            null_writer.close()
+        return path
