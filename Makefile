@@ -35,7 +35,7 @@ test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 # The main job, resumable (a rerun reuses the dataset, the checkpoint and the scores): 8,000 physics trajectories,
-# the fast preset for 16k steps (at most 8 minutes), then export, evaluation and the gridstats report (7.5 min in all).
+# the fast preset for 16k steps (at most 10 minutes), then export, evaluation and the gridstats report.
 demo: setup
 	trajgen generate --out $(DEMO_DIR) --backend physics --shards 16 --per-shard 500 --workers 2 --seed 0 \
 		--name husky-physics-demo

@@ -1,34 +1,38 @@
 # @package _global_
-# The recipe that gave grid-like linear units soonest on a 2-core CPU (docs/slgcm.md, "The fast preset"):
-# Adam lr 1e-3, value clipping 1e-3, batch 10 (emergence is limited by updates, not samples), Gaussian place
-# cells with DeepMind's 0.01 m width in a 2.2 m box scaled to the arena, 12 HD cells, snapshots for gridness
-# curves. Chosen in a 2.2 m box (pilot.md), then measured on trajgen's 6.4 m datasets (docs/slgcm.md, docs/results.md):
-# grid-like units within minutes, but box-scale (spacing ~0.5-0.8 of the side), not multi-field grids.
+# The recipe that gives multi-field grid-like linear units soonest on a 2-core CPU (docs/slgcm.md, "How fast was
+# chosen"; docs/results.md): difference-of-softmaxes place targets (Sorscher et al.) of width 0.30 m in the 6.4 m
+# arena, trained on the place loss alone, without dropout; Adam lr 1e-3, value clipping 1e-3, batch 10.
+# Measured at 20k steps (about 10 min on one core): median spacing 0.32-0.33 of the side on physics and kinematic
+# data, 8-11 % of the 256 units above both the untrained network and random mixtures of the targets.
+# Why no head-direction loss: with it, even weighted 1/50 of the place loss, the DoS place loss does not move
+# (its targets leave only about 0.1 nats to learn, and the head-direction gradient sets Adam's step size).
+# For the Gaussian recipe with head-direction units (box-scale patterns), use experiment=fast_gaussian.
 defaults:
   - override /optim: adam
-  - override /cells: gaussian
+  - override /cells: dos
 
 data:
   batch_size: 10
 cells:
   place:
-    n_cells: 256
-    sigma_m: 0.01
+    n_cells: 512
+    # 0.30 m in a 6.4 m arena, given per 2.2 m box like the other presets so that it scales with the arena
+    # (0.103125 = 0.30 * 2.2 / 6.4); the pattern spacing follows it (0.35 m gave 0.38-0.43 of the side)
+    sigma_m: 0.103125
     sigma_ref_side_m: 2.2
 optim:
   lr: 1.0e-3
 model:
+  hd_loss_weight: 0.0
   net:
     forget_bias: 1.0
+    dropout: 0.0
 trainer:
-  # 50k steps: the median spacing shrinks until about 50k and then settles (0.59, 0.49, 0.48 of the side at 20k, 50k,
-  # 100k; docs/results.md); at the 68 steps/s measured on 2 idle cores (make demo) that is about 12 min
-  max_steps: 50000
+  max_steps: 20000
   gradient_clip_val: 1.0e-3
   gradient_clip_algorithm: value
   val_check_interval: 1000
-  # 2 batches of 500 = 1,000 eval trajectories per validation: 8 took 8-12 s each here, against about 15 s for
-  # 1,000 training steps on 2 threads
+  # 2 batches of 500 = 1,000 eval trajectories per validation
   limit_val_batches: 2
 callbacks:
   activation_snapshots:

@@ -10,7 +10,7 @@ from slgcm.errors import ConfigError
 from slgcm.optim import TFRMSProp
 from slgcm.train import config_dir, train
 
-PRESETS = ["smoke", "fast", "paper", "banino"]
+PRESETS = ["smoke", "fast", "fast_gaussian", "demo", "paper", "banino"]
 
 
 def test_config_dir_is_the_repository_configs():
@@ -49,6 +49,25 @@ def test_banino_preset_is_deepmind_defaults_scaled_to_the_arena(compose_cfg, dat
     paper = compose_cfg("experiment=paper", f"data.root={dataset_parquet}")
     assert paper.trainer.max_epochs == 124 and paper.trainer.max_steps == -1
     assert compose_cfg("experiment=paper").data.root == "data/husky-physics-100k"  # "on the physics dataset"
+
+
+def test_fast_presets_are_the_measured_recipes(compose_cfg, dataset_parquet):
+    """fast: DoS targets 0.30 m per 6.4 m, place loss only, no dropout; fast_gaussian: the earlier Gaussian recipe
+    (docs/slgcm.md, docs/results.md). The fixture arena is 2 m, so the widths scale by 2 / 2.2."""
+    fast = build_module(compose_cfg("experiment=fast", f"data.root={dataset_parquet}"), [[-1, 1], [-1, 1]])
+    assert fast.place.targets == "dos" and fast.place.n_cells == 512 and fast.place.surround_scale == 2.0
+    assert fast.place.sigma_m == pytest.approx(0.30 / 6.4 * 2.0)
+    assert (fast.hd_loss_weight, fast.pc_loss_weight, fast.net.dropout.p) == (0.0, 1.0, 0.0)
+    assert fast.net.bottleneck_activation == "none" and fast.hd.n_cells == 12
+    cfg = compose_cfg("experiment=fast", f"data.root={dataset_parquet}")
+    assert (cfg.data.batch_size, cfg.optim.lr, cfg.trainer.max_steps, cfg.trainer.gradient_clip_val) == (
+        10, 1e-3, 20000, 1e-3)
+    gauss = build_module(compose_cfg("experiment=fast_gaussian", f"data.root={dataset_parquet}"), [[-1, 1], [-1, 1]])
+    assert gauss.place.targets == "softmax" and gauss.place.n_cells == 256
+    assert gauss.place.sigma_m == pytest.approx(0.01 * 2.0 / 2.2)
+    assert (gauss.hd_loss_weight, gauss.net.dropout.p) == (1.0, 0.5)
+    demo = compose_cfg("experiment=demo")
+    assert demo.cells.place.targets == "dos" and demo.model.hd_loss_weight == 0.0  # the demo trains `fast`
 
 
 def test_common_overrides(compose_cfg, dataset_parquet):
