@@ -1,9 +1,10 @@
 """Gridness versus training time for one slgcm run, from its activation snapshots.
 
 Scores every ``RUN/snapshots/step_*.npz`` with ``gridstats score`` (slgcm itself never imports gridstats), using
-the step-0 snapshot (the untrained network) as the null file, and writes ``RUN/gridness_curve.csv`` and
+the step-0 snapshot (the untrained network) as the null file, plus ``RUN/target_null.h5`` (random mixtures of the
+place-cell targets, written by scripts/experiment.sh) when there is one, and writes ``RUN/gridness_curve.csv`` and
 ``RUN/gridness_curve.png``. Per snapshot: the maximum 60° gridness over the linear units, the units whose
-gridness beats the untrained network's 95th percentile (and the fixed bar 0.37), those above 0.8, the median
+gridness beats the nulls' 95th percentiles (and the fixed bar 0.37), those above 0.8, the median
 spacing (m, and as a fraction of the arena side) of the units above the null, the units classified grid, and the
 eval decoding error logged nearest that step.
 
@@ -36,9 +37,9 @@ def val_errors(run: Path) -> dict[int, float]:
         return {int(r["step"]): float(r["val/pos_err_cm"]) for r in csv.DictReader(f) if r.get("val/pos_err_cm")}
 
 
-def score(gridstats: str, snapshot: Path, null: Path, out: Path) -> dict[str, np.ndarray]:
-    p = subprocess.run([gridstats, "score", str(snapshot), "--null", str(null), "--out", str(out)],
-                       capture_output=True, text=True)  # fmt: skip
+def score(gridstats: str, snapshot: Path, nulls: list[Path], out: Path) -> dict[str, np.ndarray]:
+    args = [a for n in nulls for a in ("--null", str(n))]
+    p = subprocess.run([gridstats, "score", str(snapshot), *args, "--out", str(out)], capture_output=True, text=True)
     if p.returncode != 0:
         sys.exit(f"gridness_curve.py: error: gridstats score {snapshot.name} failed: {p.stderr.strip()[-300:]}")
     t = pq.read_table(out)
@@ -51,6 +52,8 @@ def curve(run: Path, gridstats: str) -> list[dict]:
     if not snaps or not null.is_file():
         sys.exit(f"gridness_curve.py: error: expected snapshots with a step-0 one in {run}/snapshots, got "
                  f"{len(snaps)}; train with callbacks.activation_snapshots.every_n_steps=K")
+    # the target null (scripts/experiment.sh writes it beside the export) when the run has one
+    nulls = [null] + [p for p in [run / "target_null.h5"] if p.is_file()]
     with np.load(null) as z:
         ext = z["extent"]
     side = float(min(ext[0, 1] - ext[0, 0], ext[1, 1] - ext[1, 0]))
@@ -59,7 +62,7 @@ def curve(run: Path, gridstats: str) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         for snap in snaps:
             step = int(snap.stem.split("_")[1])
-            c = score(gridstats, snap, null, Path(tmp) / f"{step}.parquet")
+            c = score(gridstats, snap, nulls, Path(tmp) / f"{step}.parquet")
             s60 = c["score_60"].astype(np.float64)
             with np.errstate(invalid="ignore"):
                 above = s60 >= c["grid_threshold"]
@@ -83,7 +86,7 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
     fig, ax = plt.subplots(1, 3, figsize=(12, 3.2))
     ax[0].plot(s, [r["max_score_60"] for r in rows], "o-")
     ax[0].set(xlabel="optimiser step", ylabel="max 60° gridness")
-    ax[1].plot(s, [r["n_above_null"] for r in rows], "o-", label="above untrained p95")
+    ax[1].plot(s, [r["n_above_null"] for r in rows], "o-", label="above the nulls' p95")
     ax[1].plot(s, [r["n_above_0.8"] for r in rows], "s-", label="above 0.8")
     ax[1].plot(s, [r["n_grid"] for r in rows], "^-", label="classified grid")
     ax[1].set(xlabel="optimiser step", ylabel="units")
