@@ -2,8 +2,9 @@
 # The recipe that gives multi-field grid-like linear units soonest on a 2-core CPU (docs/slgcm.md, "How fast was
 # chosen"; docs/results.md): difference-of-softmaxes place targets (Sorscher et al.) of width 0.30 m in the 6.4 m
 # arena, trained on the place loss alone, without dropout; Adam lr 1e-3, value clipping 1e-3, batch 10.
-# Measured at 20k steps (about 10 min on one core): median spacing 0.32-0.33 of the side on physics and kinematic
-# data, 8-11 % of the 256 units above both the untrained network and random mixtures of the targets.
+# Measured at 20k steps (5 runs, 3 seeds; about 15 min of training on one core): median spacing 0.32-0.33 of the
+# side on physics and kinematic data, 8-11 % of the 256 units above both the untrained network and random mixtures
+# of the targets.
 # Why no head-direction loss: with it, even weighted 1/50 of the place loss, the DoS place loss does not move
 # (its targets leave only about 0.1 nats to learn, and the head-direction gradient sets Adam's step size).
 # For the Gaussian recipe with head-direction units (box-scale patterns), use experiment=fast_gaussian.
