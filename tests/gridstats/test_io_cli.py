@@ -270,7 +270,9 @@ def test_cli_several_null_files_raise_every_bar_to_the_strictest(tmp_path, array
     np.savez(tmp_path / "weak.npz", **weak)
     np.savez(tmp_path / "strong.npz", **arrays)
     bars = {}
-    for name, nulls in {"weak": ["weak"], "strong": ["strong"], "both": ["weak", "strong"]}.items():
+    # both orders: the strictest bar must win, not the last file given
+    for name, nulls in {"weak": ["weak"], "strong": ["strong"], "both": ["weak", "strong"],
+                        "both_reversed": ["strong", "weak"]}.items():
         out = tmp_path / f"{name}.parquet"
         args = ["score", str(tmp_path / "a.npz"), "--out", str(out)]
         for n in nulls:
@@ -283,7 +285,7 @@ def test_cli_several_null_files_raise_every_bar_to_the_strictest(tmp_path, array
             assert meta["source"]["null_files"] == [str(tmp_path / "weak.npz"), str(tmp_path / "strong.npz")]
     for k in bars["both"]:
         want = np.nanmax([bars["weak"][k], bars["strong"][k]])
-        assert bars["both"][k] == pytest.approx(want), k
+        assert bars["both"][k] == pytest.approx(want) and bars["both_reversed"][k] == pytest.approx(want), k
     assert any(bars["strong"][k] > bars["weak"][k] for k in bars["both"])  # the two nulls really differ
 
 

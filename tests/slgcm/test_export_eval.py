@@ -144,6 +144,7 @@ def test_cli_export_and_eval(trained, dataset_h5, tmp_path):
     (["{ckpt}", "--data", "{data}", "--split", "test"], "expected split 'test'"),
     # an unwritable location (creating files under /proc fails even for root) used to end in an h5py traceback
     (["{ckpt}", "--data", "{data}", "--out", "/proc/acts.h5"], "expected a writable location"),
+    (["{ckpt}", "--data", "{data}", "--target-null", "{tmp}/n.h5", "--null-seed", "-1"], "--null-seed"),
 ])
 def test_cli_bad_input_one_line(trained, dataset_parquet, tmp_path, args, msg):
     args = [a.format(ckpt=trained, tmp=tmp_path, data=dataset_parquet) for a in args]
@@ -218,3 +219,22 @@ def test_target_null_is_a_random_mixture_of_the_place_code(trained, dataset_parq
     with pytest.raises(ConfigError, match="other than the export itself"):
         export_activations(trained, dataset_parquet, tmp_path / "same.npz", target_null=tmp_path / "same.npz")
     assert not (tmp_path / "same.npz").exists() and not list(tmp_path.glob(".*tmp*"))
+
+
+@pytest.mark.parametrize("suffix", [".h5", ".npz", ".parquet"])
+def test_a_closed_writer_is_not_undone_by_a_later_error(tmp_path, suffix):
+    """An error after close() (e.g. while closing the next file of an export) must not delete or break the file
+    already renamed into place, and must surface as itself, not as a cleanup error."""
+    from slgcm.writers import open_writer
+
+    out = tmp_path / f"a{suffix}"
+    block = {"activations": np.ones((2, 3, 4), np.float32), "positions": np.zeros((2, 3, 2), np.float32),
+             "headings": np.zeros((2, 3), np.float32), "traj_id": np.arange(2)}
+    shapes = {"activations": (3, 4), "positions": (3, 2), "headings": (3,), "traj_id": ()}
+    with pytest.raises(RuntimeError, match="later failure"):
+        with open_writer(out, 2, shapes, {"extent": np.zeros((2, 2)), "config": "{}", "seed": np.int64(0)}) as w:
+            w.write(block)
+            w.close()
+            raise RuntimeError("later failure")
+    assert out.is_file() and not list(tmp_path.glob(".*tmp*"))
+    np.testing.assert_array_equal(_read(out)["activations"].reshape(2, 3, 4), block["activations"])

@@ -227,7 +227,9 @@ def test_a_deferred_loss_check_names_the_first_non_finite_step():
             "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
     bad = {k: v.clone() for k, v in good.items()}
     bad["ego_vel"][1, 2, 1] = float("nan")
-    for step, batch in enumerate([good, good, bad, good]):  # step 3 is finite again: the first bad one is kept
+    worse = {k: v.clone() for k, v in good.items()}
+    worse["ego_vel"][:] = float("nan")
+    for step, batch in enumerate([good, good, bad, worse]):  # steps 2 and 3 are bad: the first one is reported
         m._trainer.global_step = step
         m.training_step(batch, step)  # steps 0-3 are not logged, so nothing is read yet
     with pytest.raises(TrainingError, match="got nan at step 2 "):

@@ -92,10 +92,9 @@ def format_headline(s):
         f"(above null: {s['n_above_null_border']} on border score, {s['n_above_null_hd']} on head direction)",
     ]
     nulls = [f"{s['n_shuffles']} shuffles"] if s["n_shuffles"] else []
-    if len(s.get("null_files") or []) > 1:
-        nulls.append("null files " + " and ".join(s["null_files"]))
-    elif s["null_file"]:
-        nulls.append(f"null file {s['null_file']}")
+    files = s.get("null_files") or ([s["null_file"]] if s["null_file"] else [])
+    nulls += [f"null file {f}" for f in files]
+    # each null has its own percentile and a unit must beat them all: the bar is the largest, not a pooled one
     lines.append("null threshold: 95th percentile of " + (" and of ".join(nulls) if nulls else "no null (fixed bar only)"))
     if "median_decoding_error_cm" in s:
         lines.append(f"median position decoding error: {s['median_decoding_error_cm']:.1f} cm "

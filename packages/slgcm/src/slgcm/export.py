@@ -209,12 +209,15 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
     velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")
     meta = export_meta(loaded.place, loaded.hd, manifest.extent, loaded.config, loaded.seed, loaded.global_step,
                        manifest.dt, split)
+    if target_null is not None:
+        if Path(target_null).resolve() == Path(out).resolve():
+            raise ConfigError(f"expected a target-null file other than the export itself, got {target_null}")
+        if not 0 <= int(null_seed) < 2**63:
+            raise ConfigError(f"expected a null seed (--null-seed) in [0, 2^63), got {null_seed}")
     with contextlib.ExitStack() as stack:
         writer = stack.enter_context(open_writer(out, n, export_shapes(loaded.net, manifest.T), meta))
         null_writer, weights = None, None
         if target_null is not None:
-            if Path(target_null).resolve() == Path(out).resolve():
-                raise ConfigError(f"expected a target-null file other than the export itself, got {target_null}")
             shapes = {k: v for k, v in export_shapes(loaded.net, manifest.T).items()
                       if k in ("activations", "positions", "headings", "traj_id")}
             null_meta = dict(meta, null="target_mixture", null_seed=np.int64(null_seed))
@@ -227,7 +230,8 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
             if null_writer is not None:
                 null_writer.write({"activations": target_mixture(loaded.place, arrays["positions"], weights),
                                    **{k: arrays[k] for k in ("positions", "headings", "traj_id")}})
-        path = writer.close()
+        # the null first: an export under its final name always has its null beside it (experiment.sh skips the
+        # export stage when both files are there)
         if null_writer is not None:
             null_writer.close()
-        return path
+        return writer.close()

@@ -92,8 +92,9 @@ class GridCellModule(L.LightningModule):
         self.register_buffer("input_noise_std", torch.as_tensor(list(input_noise_std), dtype=torch.float32))
         self.run_config = run_config or {}
         self._nonfinite = NonFiniteWatch()
-        #: read the loss's finiteness on logged steps and checkpoints only: None on accelerators (training_step),
-        #: True everywhere (the tests use it to exercise that path on a CPU), False never
+        #: when to read the loss's finiteness (training_step): None defers to logged steps and checkpoints on
+        #: non-CPU devices and checks every step on a CPU; True always defers (the tests use it on a CPU); False
+        #: checks every step everywhere
         self.defer_loss_check: bool | None = None
 
     def features(self, batch: dict[str, torch.Tensor]) -> Features:

@@ -29,6 +29,7 @@ class ActivationWriter:
         self.out, self.n, self.shapes, self.meta = Path(out), int(n), shapes, meta
         self.tmp = self.out.with_name(f".{self.out.name}.tmp-{os.getpid()}")
         self.done = 0
+        self.closed = False
 
     def write(self, block: dict[str, np.ndarray]) -> None:
         k = len(next(iter(block.values())))
@@ -42,9 +43,13 @@ class ActivationWriter:
             raise ValueError(f"expected {self.n} trajectories written, got {self.done}")
         self._close()
         os.replace(self.tmp, self.out)
+        self.closed = True
         return self.out
 
     def abort(self) -> None:
+        if self.closed:  # already complete under its final name: nothing to undo
+            return
+        self.closed = True
         try:
             self._close()
         finally:
