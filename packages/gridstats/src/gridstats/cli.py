@@ -78,7 +78,7 @@ def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, 
             progress.update(task, description=text)
             progress.advance(task)
 
-    nulls = [] if null is None else [null] if isinstance(null, (str, Path)) else list(null)
+    nulls = list(null or [])  # the repeatable --null: a list of paths, or None when not given
     task = progress.add_task("reading", total=3 + len(nulls) + (shuffles > 0)) if progress else None
     data = io.read_activations(file, extent=_parse_extent(extent))
     if data["extent"] is None:

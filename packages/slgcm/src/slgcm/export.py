@@ -214,14 +214,14 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
             raise ConfigError(f"expected a target-null file other than the export itself, got {target_null}")
         if not 0 <= int(null_seed) < 2**63:
             raise ConfigError(f"expected a null seed (--null-seed) in [0, 2^63), got {null_seed}")
+    shapes = export_shapes(loaded.net, manifest.T)
     with contextlib.ExitStack() as stack:
-        writer = stack.enter_context(open_writer(out, n, export_shapes(loaded.net, manifest.T), meta))
+        writer = stack.enter_context(open_writer(out, n, shapes, meta))
         null_writer, weights = None, None
         if target_null is not None:
-            shapes = {k: v for k, v in export_shapes(loaded.net, manifest.T).items()
-                      if k in ("activations", "positions", "headings", "traj_id")}
+            null_shapes = {k: shapes[k] for k in ("activations", "positions", "headings", "traj_id")}
             null_meta = dict(meta, null="target_mixture", null_seed=np.int64(null_seed))
-            null_writer = stack.enter_context(open_writer(target_null, n, shapes, null_meta))
+            null_writer = stack.enter_context(open_writer(target_null, n, null_shapes, null_meta))
             weights = mixture_weights(loaded.place.n_cells, shapes["activations"][-1], null_seed)
         for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=n,
                                 velocity_field=velocity_field):
