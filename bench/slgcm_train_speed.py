@@ -14,6 +14,9 @@ core         slgcm's step without Lightning: targets from the ensembles, initial
 core_bf16    the same under ``torch.autocast("cpu", torch.bfloat16)`` (``trainer.precision=bf16-mixed``).
 lightning    ``Trainer.fit`` from the real Hydra config on an in-memory Parquet dataset, steady state only
              (a callback times steps 10 … end); ``lightning_bf16`` with ``trainer.precision=bf16-mixed``.
+ddp2_bf16    ``lightning_bf16`` as ``trainer=ddp_cpu`` does it: two DDP ranks (gloo) of one thread each, in a child
+             process (Lightning launches the second rank), each rank on batch/2 so the global batch is the same.
+             Small LSTM matrix products do not split well over two threads; two processes of one thread do.
 
 Every case, the baseline included, runs after ``slgcm.runtime.tune_process()`` (subnormals flushed to zero, freed
 memory kept in the heap), as ``slgcm-train`` does; ``--untuned`` leaves the process defaults, to measure what the
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import subprocess
@@ -149,8 +153,9 @@ class _Timer:
         self.cb = CB()
 
 
-def lightning_run(data: Path, B: int, steps: int, precision: str = "32-true", out: Path | None = None) -> float:
-    """Steady-state trajectories/s of ``Trainer.fit`` from the real config."""
+def lightning_run(data: Path, B: int, steps: int, precision: str = "32-true", out: Path | None = None,
+                  devices: int = 1) -> float:
+    """Steady-state trajectories/s of ``Trainer.fit`` from the real config (``devices`` > 1: DDP, B per rank)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from hydra.utils import instantiate
@@ -165,6 +170,7 @@ def lightning_run(data: Path, B: int, steps: int, precision: str = "32-true", ou
             "trainer.gradient_clip_val=1e-5", f"trainer.max_steps={steps}", "trainer.limit_val_batches=0",
             "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false", "trainer.accelerator=cpu",
             f"trainer.precision={precision}", "trainer.enable_checkpointing=false", "logger=csv",
+            f"trainer.devices={devices}", f"trainer.strategy={'ddp' if devices > 1 else 'auto'}",
             f"paths.output_dir={out or tempfile.mkdtemp()}"])
     dm = instantiate(cfg.data)
     dm.load_split("train")
@@ -172,7 +178,24 @@ def lightning_run(data: Path, B: int, steps: int, precision: str = "32-true", ou
     timer = _Timer(10)
     trainer = instantiate(cfg.trainer, callbacks=[timer.cb], logger=[instantiate(cfg.logger.csv)])
     trainer.fit(module, datamodule=dm)
-    return timer.steps * B / (timer.t1 - timer.t0)
+    return timer.steps * B * devices / (timer.t1 - timer.t0)
+
+
+def ddp_rate(data: Path, B: int, steps: int) -> float:
+    """``lightning_bf16`` on two DDP ranks of one thread each, global batch B, measured in a child process."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, __file__, "--threads", "1", "--_child", "ddp", str(data), str(B // 2),
+                          str(steps)], capture_output=True, text=True, env=env)
+    if out.returncode:
+        raise RuntimeError(f"DDP child failed:\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])["rate"]
+
+
+def probe_ddp(data: Path, B: int, steps: int) -> None:
+    """Run in a child process (and, launched by Lightning, its second rank): print rank 0's rate."""
+    r = lightning_run(data, B, steps, precision="bf16-mixed", devices=2, out=Path(tempfile.mkdtemp()))
+    if os.environ.get("LOCAL_RANK", "0") == "0":
+        print(json.dumps({"rate": r}))
 
 
 def parquet_read_rate(data: Path) -> tuple[float, float]:
@@ -229,6 +252,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=1.5)
     ap.add_argument("--batches", default="10,64")
     ap.add_argument("--probe-memory", action="store_true", help="also measure peak RSS in child processes")
+    ap.add_argument("--no-ddp", action="store_true", help="skip the two-rank DDP case (ddp2_bf16)")
     ap.add_argument("--untuned", action="store_true",
                     help="keep the process defaults (no flush-to-zero, glibc's malloc thresholds)")
     ap.add_argument("--_child", nargs="*", help=argparse.SUPPRESS)
@@ -240,7 +264,12 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     if args._child:
         kind, data, *rest = args._child
-        probe_memory(Path(data)) if kind == "train" else probe_export(Path(data), Path(rest[0]))
+        if kind == "ddp":
+            probe_ddp(Path(data), int(rest[0]), int(rest[1]))
+        elif kind == "train":
+            probe_memory(Path(data))
+        else:
+            probe_export(Path(data), Path(rest[0]))
         return
     import logging
 
@@ -254,13 +283,16 @@ def main() -> None:
               f"memory-mode DataLoader at batch 64: {loader:,.0f} trajectories/s")
         for B in (int(b) for b in args.batches.split(",")):
             cases = {"baseline": baseline_step(B), "core": core_step(B), "core_bf16": core_step(B, bf16=True)}
-            res = {k: [] for k in [*cases, "lightning", "lightning_bf16"]}
+            ddp = not args.no_ddp and B % 2 == 0
+            res = {k: [] for k in [*cases, "lightning", "lightning_bf16", *(["ddp2_bf16"] if ddp else [])]}
             for _ in range(args.reps):
                 for k, fn in cases.items():
                     res[k].append(rate(fn, B, args.seconds))
                 steps = 10 + max(20, int(args.seconds * res["core"][-1] / B))
                 res["lightning"].append(lightning_run(data, B, steps))
                 res["lightning_bf16"].append(lightning_run(data, B, steps, precision="bf16-mixed"))
+                if ddp:
+                    res["ddp2_bf16"].append(ddp_rate(data, B, 2 * steps))
             base = statistics.median(res["baseline"])
             for k, v in res.items():
                 med = statistics.median(v)

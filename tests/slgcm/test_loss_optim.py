@@ -190,6 +190,34 @@ def test_loss_weights_scale_each_term_by_hand():
         GridCellModule(net, place, hd, optimizer=None, pc_loss_weight=-1.0)
 
 
+def test_hd_loss_counts_from_its_start_step_only():
+    from types import SimpleNamespace
+
+    from slgcm.ensembles import HeadDirectionCells, PlaceCells
+    from slgcm.module import GridCellModule
+
+    torch.manual_seed(0)
+    place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
+    hd = HeadDirectionCells(4, 20.0, seed=0)
+    net = GridCellNet(8, 4, hidden_size=6, bottleneck_size=5)
+    batch = {"ego_vel": torch.randn(2, 3, 3), "init_pos": torch.rand(2, 2) - 0.5, "init_hd": torch.zeros(2),
+             "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
+    m = GridCellModule(net, place, hd, optimizer=None, hd_loss_weight=0.5, hd_loss_start_step=7)
+    m.eval()
+    for step, w_hd in ((0, 0.0), (6, 0.0), (7, 0.5), (100, 0.5)):
+        m._trainer = SimpleNamespace(global_step=step)
+        net.zero_grad()
+        terms = m.losses(batch, m.features(batch).readout_input)
+        assert terms["loss"].item() == pytest.approx((terms["loss_pc"] + w_hd * terms["loss_hd"]).item(), rel=1e-6)
+        terms["loss"].backward()
+        # the head-direction readout learns only once its term counts
+        assert (net.hd_head.weight.grad.abs().max().item() > 0) == (w_hd > 0), step
+    m._trainer = None
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ConfigError, match="hd_loss_start_step"):
+            GridCellModule(net, place, hd, optimizer=None, hd_loss_start_step=bad)
+
+
 @pytest.mark.filterwarnings("ignore:You are trying to `self.log")  # no Trainer here, on purpose
 def test_a_nan_loss_stops_training_with_a_clear_error():
     from slgcm.ensembles import HeadDirectionCells, PlaceCells

@@ -177,14 +177,17 @@ def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
 
 @pytest.mark.slow
 def test_ddp_on_two_cpu_processes(dataset_parquet, tmp_path):
-    """The DDP strategy from the Trainer config: two gloo ranks, each on its own part of the data."""
+    """``trainer=ddp_cpu``: two gloo ranks of one thread each (bf16-mixed), each on its own part of the data."""
     run = tmp_path / "ddp"
-    p = _run(["experiment=smoke", f"data.root={dataset_parquet}", f"hydra.run.dir={run}", "trainer.strategy=ddp",
-              "trainer.devices=2", "trainer.accelerator=cpu", "trainer.max_steps=4", "trainer.limit_val_batches=0",
-              "validate_after_fit=false", *FAST], cwd=tmp_path)
+    p = _run(["experiment=smoke", "trainer=ddp_cpu", f"data.root={dataset_parquet}", f"hydra.run.dir={run}",
+              "trainer.max_steps=4", "trainer.limit_val_batches=0", "validate_after_fit=false", *FAST], cwd=tmp_path)
     assert p.returncode == 0, p.stderr[-2000:]
     ckpt = torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)
     assert ckpt["global_step"] == 4
+    assert "MEMBER: 2/2" in p.stdout + p.stderr + (run / "train.log").read_text()  # the second rank joined
+    trainer_cfg = ckpt["slgcm"]["config"]["trainer"]
+    assert (trainer_cfg["accelerator"], trainer_cfg["devices"], trainer_cfg["strategy"], trainer_cfg["precision"]) == (
+        "cpu", 2, "ddp", "bf16-mixed")
 
 
 def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path):

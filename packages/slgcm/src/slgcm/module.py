@@ -71,6 +71,11 @@ class GridCellModule(L.LightningModule):
         Weights of the place and head-direction cross-entropies in the loss (DeepMind: 1 and 1). Difference-of-
         softmaxes targets are nearly uniform (a network can gain only about 0.1 nats over their marginal), so
         their place term is dwarfed by the head-direction term unless it is weighted up.
+    hd_loss_start_step : int
+        Training step from which the head-direction term counts (weight 0 before it; default 0: from the start).
+        With difference-of-softmaxes targets even a small head-direction term stops the place loss from being
+        learned, but added once the place code has formed it keeps the code and gives head-direction units
+        (docs/results.md, section 6).
     scheduler_interval : {"step", "epoch"}
     run_config : dict or None
         Resolved run configuration, stored in every checkpoint (``checkpoint["slgcm"]``) for export.
@@ -80,12 +85,16 @@ class GridCellModule(L.LightningModule):
                  scheduler: Callable | None = None, weight_decay: float = 0.0,
                  decayed: Sequence[str] = DEFAULT_DECAYED, input_noise_std: Sequence[float] = (0.0, 0.0, 0.0),
                  decode_k: int = 3, scheduler_interval: str = "step", run_config: dict | None = None,
-                 pc_loss_weight: float = 1.0, hd_loss_weight: float = 1.0):
+                 pc_loss_weight: float = 1.0, hd_loss_weight: float = 1.0, hd_loss_start_step: int = 0):
         super().__init__()
         for name, w in (("pc_loss_weight", pc_loss_weight), ("hd_loss_weight", hd_loss_weight)):
             if not (math.isfinite(float(w)) and float(w) >= 0):
                 raise ConfigError(f"expected model.{name} to be a finite number >= 0, got {w!r}")
+        if isinstance(hd_loss_start_step, bool) or not isinstance(hd_loss_start_step, int) or hd_loss_start_step < 0:
+            raise ConfigError(f"expected model.hd_loss_start_step to be a whole number of steps >= 0, "
+                              f"got {hd_loss_start_step!r}")
         self.pc_loss_weight, self.hd_loss_weight = float(pc_loss_weight), float(hd_loss_weight)
+        self.hd_loss_start_step = hd_loss_start_step
         self.net, self.place, self.hd = net, place, hd
         self.optimizer_fn, self.scheduler_fn, self.scheduler_interval = optimizer, scheduler, scheduler_interval
         self.weight_decay, self.decayed, self.decode_k = float(weight_decay), tuple(decayed), int(decode_k)
@@ -111,7 +120,8 @@ class GridCellModule(L.LightningModule):
 
     def losses(self, batch: dict[str, torch.Tensor], readout_input: torch.Tensor) -> dict[str, torch.Tensor]:
         """Place, head-direction and L2 terms (nats, mean over batch and time) and ``loss`` =
-        ``pc_loss_weight · loss_pc + hd_loss_weight · loss_hd + l2``.
+        ``pc_loss_weight · loss_pc + w_hd · loss_hd + l2``, where ``w_hd`` is ``hd_loss_weight`` from step
+        ``hd_loss_start_step`` on and 0 before it (:meth:`hd_weight`).
 
         ``readout_input`` (B, T, bottleneck_size) is ``features(batch).readout_input``; the readouts are applied
         inside the fused loss (:func:`~slgcm.loss.readout_cross_entropy`)."""
@@ -119,8 +129,13 @@ class GridCellModule(L.LightningModule):
             readout_input, (self.net.pc_head, self.net.hd_head),
             (self.place.code(batch["target_pos"]), self.hd.code(batch["target_hd"])))
         l2 = l2_penalty(self.net, self.weight_decay, self.decayed)
-        loss = self.pc_loss_weight * loss_pc + self.hd_loss_weight * loss_hd + l2
+        loss = self.pc_loss_weight * loss_pc + self.hd_weight() * loss_hd + l2
         return {"loss": loss, "loss_pc": loss_pc, "loss_hd": loss_hd, "l2": l2}
+
+    def hd_weight(self) -> float:
+        """The head-direction term's weight at the trainer's current step (step 0 without a trainer)."""
+        step = self._trainer.global_step if self._trainer is not None else 0
+        return self.hd_loss_weight if step >= self.hd_loss_start_step else 0.0
 
     @torch.no_grad()
     def decode(self, out: NetOutput) -> tuple[torch.Tensor, torch.Tensor]:
