@@ -10,7 +10,7 @@ from slgcm.errors import ConfigError
 from slgcm.optim import TFRMSProp
 from slgcm.train import config_dir, train
 
-PRESETS = ["smoke", "fast", "fast_gaussian", "demo", "paper", "banino"]
+PRESETS = ["smoke", "fast", "fast_hd", "fast_gaussian", "demo", "paper", "banino"]
 
 
 def test_config_dir_is_the_repository_configs():
@@ -68,6 +68,13 @@ def test_fast_presets_are_the_measured_recipes(compose_cfg, dataset_parquet):
     assert (gauss.hd_loss_weight, gauss.net.dropout.p) == (1.0, 0.5)
     demo = compose_cfg("experiment=demo")
     assert demo.cells.place.targets == "dos" and demo.model.hd_loss_weight == 0.0  # the demo trains `fast`
+    # fast_hd: fast, then the head-direction loss at 0.01 from step 20k to 30k; nothing else differs
+    hd_cfg = compose_cfg("experiment=fast_hd", f"data.root={dataset_parquet}")
+    hd_module = build_module(hd_cfg, [[-1, 1], [-1, 1]])
+    assert (hd_module.hd_loss_weight, hd_module.hd_loss_start_step, hd_cfg.trainer.max_steps) == (0.01, 20000, 30000)
+    for c in (cfg, hd_cfg):
+        c.model.hd_loss_weight, c.model.hd_loss_start_step, c.trainer.max_steps = 0, 0, 0
+    assert hd_cfg == cfg
 
 
 def test_common_overrides(compose_cfg, dataset_parquet):
