@@ -7,7 +7,8 @@
 # of the targets.
 # Why no head-direction loss: with it, even weighted 1/50 of the place loss, the DoS place loss does not move
 # (its targets leave only about 0.1 nats to learn, and the head-direction gradient sets Adam's step size).
-# For the Gaussian recipe with head-direction units (box-scale patterns), use experiment=fast_gaussian.
+# For head-direction units as well, use experiment=fast_hd (the HD loss added, small, after 20k steps); for the
+# Gaussian recipe (box-scale patterns), experiment=fast_gaussian.
 defaults:
   - override /optim: adam
   - override /cells: dos
