@@ -166,11 +166,11 @@ def lightning_run(data: Path, B: int, steps: int, precision: str = "32-true", ou
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("train", overrides=[
+            *(["trainer=ddp_cpu", f"trainer.devices={devices}"] if devices > 1 else []),
             f"data.root={data}", f"data.batch_size={B}", "data.mode=memory", "optim=rmsprop_tf",
             "trainer.gradient_clip_val=1e-5", f"trainer.max_steps={steps}", "trainer.limit_val_batches=0",
             "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false", "trainer.accelerator=cpu",
             f"trainer.precision={precision}", "trainer.enable_checkpointing=false", "logger=csv",
-            f"trainer.devices={devices}", f"trainer.strategy={'ddp' if devices > 1 else 'auto'}",
             f"paths.output_dir={out or tempfile.mkdtemp()}"])
     dm = instantiate(cfg.data)
     dm.load_split("train")
@@ -182,18 +182,23 @@ def lightning_run(data: Path, B: int, steps: int, precision: str = "32-true", ou
 
 
 def ddp_rate(data: Path, B: int, steps: int) -> float:
-    """``lightning_bf16`` on two DDP ranks of one thread each, global batch B, measured in a child process."""
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    out = subprocess.run([sys.executable, __file__, "--threads", "1", "--_child", "ddp", str(data), str(B // 2),
-                          str(steps)], capture_output=True, text=True, env=env)
-    if out.returncode:
-        raise RuntimeError(f"DDP child failed:\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])["rate"]
+    """``lightning_bf16`` with ``trainer=ddp_cpu`` (two ranks of one thread each), global batch B, measured in a
+    child process: Lightning relaunches the command line for the second rank, so it cannot run in this one."""
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}  # Lightning then gives each rank 1 thread
+    cmd = [sys.executable, __file__, "--threads", "1", "--_child", "ddp", str(data), str(B // 2), str(steps)]
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    except subprocess.TimeoutExpired as e:
+        raise RuntimeError(f"the DDP child did not finish in 600 s (a hung rendezvous?): {' '.join(cmd)}") from e
+    lines = out.stdout.strip().splitlines()
+    if out.returncode or not lines:
+        raise RuntimeError(f"the DDP child failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+    return json.loads(lines[-1])["rate"]
 
 
 def probe_ddp(data: Path, B: int, steps: int) -> None:
     """Run in a child process (and, launched by Lightning, its second rank): print rank 0's rate."""
-    r = lightning_run(data, B, steps, precision="bf16-mixed", devices=2, out=Path(tempfile.mkdtemp()))
+    r = lightning_run(data, B, steps, precision="bf16-mixed", devices=2, out=data.parent / f"ddp-run-{B}")
     if os.environ.get("LOCAL_RANK", "0") == "0":
         print(json.dumps({"rate": r}))
 
@@ -291,7 +296,7 @@ def main() -> None:
                 steps = 10 + max(20, int(args.seconds * res["core"][-1] / B))
                 res["lightning"].append(lightning_run(data, B, steps))
                 res["lightning_bf16"].append(lightning_run(data, B, steps, precision="bf16-mixed"))
-                if ddp:
+                if ddp:  # half the batch per rank: twice the steps for about the same time
                     res["ddp2_bf16"].append(ddp_rate(data, B, 2 * steps))
             base = statistics.median(res["baseline"])
             for k, v in res.items():

@@ -3,7 +3,7 @@
 # with the head-direction loss added at weight 0.01 (docs/results.md, section 6). Added from the start, even at
 # 1/50 of the place loss, it stops the difference-of-softmaxes place loss from being learned; added at weight 1 after
 # 20k steps it wipes the place code out (decoding 173 cm). At 0.01 after 20k steps (physics data, 3 seeds) the
-# spacing stays at a third of the side and 150-180 of the 256 units become head-direction-like.
+# spacing stays at a third of the side and 150-193 of the 256 units become head-direction-like.
 defaults:
   - fast
   - _self_

@@ -1,6 +1,8 @@
-# Two DDP ranks on one CPU machine (gloo), one thread each: small LSTM matrix products split badly over two
-# threads of one process and well over two processes (docs/benchmarks.md). data.batch_size is per rank, so
-# data.batch_size=32 trains on a global batch of 64. Set devices to the number of cores; bf16-mixed needs
+# DDP ranks on one CPU machine (gloo). Lightning gives each rank cores / devices threads when OMP_NUM_THREADS is
+# unset; set devices to the number of cores for one thread per rank. The LSTM's small matrix products split badly
+# over the threads of one process: on 2 cores, two ranks of one thread trained 1.16-1.39x as fast as one process of
+# two threads at global batches of 256-1,024, but only 0.77-0.84x at 10-128 (docs/benchmarks.md), so this is for
+# large batches. data.batch_size is per rank (data.batch_size=256 trains on a global batch of 512). bf16-mixed needs
 # AVX512-BF16 or AMX (trainer.precision=32-true otherwise).
 defaults:
   - default

@@ -127,6 +127,27 @@ def test_resume_from_checkpoint_continues(compose_cfg, dataset_parquet, tmp_path
     assert torch.equal(before["state_dict"]["place.centres"], after["state_dict"]["place.centres"])
 
 
+def test_hd_loss_start_step_follows_lightnings_step_count(compose_cfg, dataset_parquet, tmp_path):
+    """With ``hd_loss_start_step=S`` the head-direction readout is first updated by step S (0-based), also across a
+    resume: it stays at its initial weights through steps 0 … S-1 and moves at step S."""
+    common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.limit_val_batches=0",
+              "validate_after_fit=false", "model.weight_decay=0", "model.hd_loss_weight=1"]
+
+    def hd_head(out, steps, start, *extra):
+        train(compose_cfg(*common, f"trainer.max_steps={steps}", f"model.hd_loss_start_step={start}", *extra,
+                          f"paths.output_dir={tmp_path / out}"))
+        ck = torch.load(tmp_path / out / "checkpoints" / "last.ckpt", weights_only=False)
+        return ck["state_dict"]["net.hd_head.weight"], ck["state_dict"]["net.pc_head.weight"]
+
+    never, pc_never = hd_head("never", 3, 10**6)  # same seed, so the same initial weights in every run
+    before, pc_before = hd_head("start3", 3, 3)  # steps 0, 1, 2: before the start
+    assert torch.equal(before, never) and torch.equal(pc_before, pc_never)
+    resumed, _ = hd_head("start3-resumed", 4, 3, f"ckpt_path={tmp_path / 'start3' / 'checkpoints' / 'last.ckpt'}")
+    assert not torch.equal(resumed, never)  # step 3 counted it
+    at2, _ = hd_head("start2", 3, 2)
+    assert not torch.equal(at2, never)  # step 2 counted it
+
+
 def test_a_copied_run_directory_resumes_into_its_own_last_ckpt(compose_cfg, dataset_parquet, tmp_path):
     import shutil
 

@@ -92,7 +92,7 @@ class GridCellModule(L.LightningModule):
                 raise ConfigError(f"expected model.{name} to be a finite number >= 0, got {w!r}")
         if isinstance(hd_loss_start_step, bool) or not isinstance(hd_loss_start_step, int) or hd_loss_start_step < 0:
             raise ConfigError(f"expected model.hd_loss_start_step to be a whole number of steps >= 0, "
-                              f"got {hd_loss_start_step!r}")
+                              f"got {hd_loss_start_step!r}; give an integer such as model.hd_loss_start_step=20000")
         self.pc_loss_weight, self.hd_loss_weight = float(pc_loss_weight), float(hd_loss_weight)
         self.hd_loss_start_step = hd_loss_start_step
         self.net, self.place, self.hd = net, place, hd
@@ -133,7 +133,13 @@ class GridCellModule(L.LightningModule):
         return {"loss": loss, "loss_pc": loss_pc, "loss_hd": loss_hd, "l2": l2}
 
     def hd_weight(self) -> float:
-        """The head-direction term's weight at the trainer's current step (step 0 without a trainer)."""
+        """The head-direction term's weight at the trainer's current step (step 0 without a trainer).
+
+        ``global_step`` in ``training_step`` is the number of optimiser steps already taken, so the term counts
+        from the ``hd_loss_start_step``-th step (0-based) on, and a resumed run continues the schedule. A
+        validation inside ``fit`` uses the weight of the step it follows; a separate ``Trainer.validate`` starts
+        at step 0 and so leaves the term out when ``hd_loss_start_step`` > 0 (slgcm's own export and eval never
+        use this loss)."""
         step = self._trainer.global_step if self._trainer is not None else 0
         return self.hd_loss_weight if step >= self.hd_loss_start_step else 0.0
 
