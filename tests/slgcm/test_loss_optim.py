@@ -169,9 +169,9 @@ def test_tf_rmsprop_bad_hyperparameters():
         TFRMSProp([torch.nn.Parameter(torch.zeros(1))], lr=0.0)
 
 
-def test_loss_weights_scale_each_term_by_hand():
+def _tiny_parts():
+    """8 place cells, 4 HD cells, a 6-unit LSTM with a 5-unit linear layer, and a batch of 2 × 3 steps."""
     from slgcm.ensembles import HeadDirectionCells, PlaceCells
-    from slgcm.module import GridCellModule
 
     torch.manual_seed(0)
     place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
@@ -179,6 +179,13 @@ def test_loss_weights_scale_each_term_by_hand():
     net = GridCellNet(8, 4, hidden_size=6, bottleneck_size=5)
     batch = {"ego_vel": torch.randn(2, 3, 3), "init_pos": torch.rand(2, 2) - 0.5, "init_hd": torch.zeros(2),
              "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
+    return net, place, hd, batch
+
+
+def test_loss_weights_scale_each_term_by_hand():
+    from slgcm.module import GridCellModule
+
+    net, place, hd, batch = _tiny_parts()
     m = GridCellModule(net, place, hd, optimizer=None, weight_decay=1e-3, pc_loss_weight=2.0, hd_loss_weight=0.5)
     m.eval()
     terms = m.losses(batch, m.features(batch).readout_input)
@@ -193,15 +200,9 @@ def test_loss_weights_scale_each_term_by_hand():
 def test_hd_loss_counts_from_its_start_step_only():
     from types import SimpleNamespace
 
-    from slgcm.ensembles import HeadDirectionCells, PlaceCells
     from slgcm.module import GridCellModule
 
-    torch.manual_seed(0)
-    place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
-    hd = HeadDirectionCells(4, 20.0, seed=0)
-    net = GridCellNet(8, 4, hidden_size=6, bottleneck_size=5)
-    batch = {"ego_vel": torch.randn(2, 3, 3), "init_pos": torch.rand(2, 2) - 0.5, "init_hd": torch.zeros(2),
-             "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
+    net, place, hd, batch = _tiny_parts()
     m = GridCellModule(net, place, hd, optimizer=None, hd_loss_weight=0.5, hd_loss_start_step=7)
     m.eval()
     for step, w_hd in ((0, 0.0), (6, 0.0), (7, 0.5), (100, 0.5)):
@@ -220,16 +221,11 @@ def test_hd_loss_counts_from_its_start_step_only():
 
 @pytest.mark.filterwarnings("ignore:You are trying to `self.log")  # no Trainer here, on purpose
 def test_a_nan_loss_stops_training_with_a_clear_error():
-    from slgcm.ensembles import HeadDirectionCells, PlaceCells
     from slgcm.errors import TrainingError
     from slgcm.module import GridCellModule
 
-    torch.manual_seed(0)
-    place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
-    net = GridCellNet(8, 4, hidden_size=6, bottleneck_size=5)
-    m = GridCellModule(net, place, HeadDirectionCells(4, 20.0, seed=0), optimizer=None)
-    batch = {"ego_vel": torch.randn(2, 3, 3), "init_pos": torch.rand(2, 2) - 0.5, "init_hd": torch.zeros(2),
-             "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
+    net, place, hd, batch = _tiny_parts()
+    m = GridCellModule(net, place, hd, optimizer=None)
     assert torch.isfinite(m.training_step(batch, 0))  # a finite loss passes
     batch["ego_vel"][0, 1, 0] = float("nan")  # one bad input sample poisons the loss
     with pytest.raises(TrainingError, match="expected a finite loss, got nan"):
@@ -241,18 +237,13 @@ def test_a_deferred_loss_check_names_the_first_non_finite_step():
     device sync per step); forced on here, the error still names the first bad step and its losses."""
     from types import SimpleNamespace
 
-    from slgcm.ensembles import HeadDirectionCells, PlaceCells
     from slgcm.errors import TrainingError
     from slgcm.module import GridCellModule
 
-    torch.manual_seed(0)
-    place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
-    m = GridCellModule(GridCellNet(8, 4, hidden_size=6, bottleneck_size=5), place,
-                       HeadDirectionCells(4, 20.0, seed=0), optimizer=None)
+    net, place, hd, good = _tiny_parts()
+    m = GridCellModule(net, place, hd, optimizer=None)
     m.defer_loss_check = True
     m._trainer = SimpleNamespace(global_step=0, log_every_n_steps=5)  # steps 4, 9, ... are logged
-    good = {"ego_vel": torch.randn(2, 3, 3), "init_pos": torch.rand(2, 2) - 0.5, "init_hd": torch.zeros(2),
-            "target_pos": torch.rand(2, 3, 2) - 0.5, "target_hd": torch.rand(2, 3)}
     bad = {k: v.clone() for k, v in good.items()}
     bad["ego_vel"][1, 2, 1] = float("nan")
     worse = {k: v.clone() for k, v in good.items()}
