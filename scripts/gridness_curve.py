@@ -53,7 +53,8 @@ def curve(run: Path, gridstats: str) -> list[dict]:
         sys.exit(f"gridness_curve.py: error: expected snapshots with a step-0 one in {run}/snapshots, got "
                  f"{len(snaps)}; train with callbacks.activation_snapshots.every_n_steps=K")
     # the target null (scripts/experiment.sh writes it beside the export) when the run has one
-    nulls = [null] + [p for p in [run / "target_null.h5"] if p.is_file()]
+    target_null = run / "target_null.h5"
+    nulls = [null, target_null] if target_null.is_file() else [null]
     with np.load(null) as z:
         ext = z["extent"]
     side = float(min(ext[0, 1] - ext[0, 0], ext[1, 1] - ext[1, 0]))

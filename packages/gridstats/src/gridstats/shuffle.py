@@ -151,8 +151,8 @@ def merge_null_thresholds(a, b):
     for k, bars in b.items():
         mine = out.setdefault(k, {})
         for p, t in bars.items():
-            # NaN (a null with no finite score) must not lower or erase a bar
-            mine[p] = t if p not in mine or np.isnan(mine[p]) else mine[p] if np.isnan(t) else max(mine[p], t)
+            # fmax ignores a NaN (a null with no finite score), so it never lowers or erases a bar
+            mine[p] = float(np.fmax(mine[p], t)) if p in mine else t
     return out
 
 
