@@ -37,6 +37,18 @@ def val_errors(run: Path) -> dict[int, float]:
         return {int(r["step"]): float(r["val/pos_err_cm"]) for r in csv.DictReader(f) if r.get("val/pos_err_cm")}
 
 
+def nearest_error(errs: dict[int, float], step: int) -> float:
+    """The error logged nearest ``step``, or NaN when none was logged within the usual validation interval (the
+    median gap between logged steps): a log that starts later, e.g. of a run continued from a copy, must not lend
+    its first value to every earlier snapshot."""
+    if not errs:
+        return float("nan")
+    steps = np.array(sorted(errs))
+    gap = float(np.median(np.diff(steps))) if steps.size > 1 else 0.0
+    k = int(steps[np.argmin(np.abs(steps - step))])
+    return errs[k] if abs(k - step) <= gap else float("nan")
+
+
 def score(gridstats: str, snapshot: Path, nulls: list[Path], out: Path) -> dict[str, np.ndarray]:
     args = [a for n in nulls for a in ("--null", str(n))]
     p = subprocess.run([gridstats, "score", str(snapshot), *args, "--out", str(out)], capture_output=True, text=True)
@@ -68,7 +80,7 @@ def curve(run: Path, gridstats: str) -> list[dict]:
             with np.errstate(invalid="ignore"):
                 above = s60 >= c["grid_threshold"]
             med = float(np.nanmedian(c["spacing"][above])) if above.any() else float("nan")
-            err = min(errs.items(), key=lambda kv: abs(kv[0] - step))[1] if errs else float("nan")
+            err = nearest_error(errs, step)
             rows.append({"step": step, "max_score_60": float(np.nanmax(s60)), "n_above_null": int(above.sum()),
                          "n_above_0.8": int((s60 > 0.8).sum()), "median_spacing_m": med,
                          "median_spacing_frac": med / side, "n_grid": int((c["class"] == "grid").sum()),

@@ -1,5 +1,6 @@
 csv:
-  _target_: lightning.pytorch.loggers.CSVLogger
+  # Lightning's CSVLogger, except that a run resumed in its own directory keeps the rows logged before its checkpoint
+  _target_: slgcm.loggers.ResumableCSVLogger
   save_dir: ${paths.output_dir}
   name: csv
   version: ""

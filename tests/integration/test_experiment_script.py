@@ -1,5 +1,6 @@
 """scripts/experiment.sh: the resumable train → export → evaluate → report chain behind `make demo`."""
 
+import csv
 import json
 import os
 import subprocess
@@ -116,6 +117,10 @@ def test_rerun_skips_finished_stages_and_longer_training_resumes(done):
     import torch
 
     assert torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 14
+    # the log of the first 10 steps survived the resume (logged every 5 steps: steps 4, 9, then 14 is not reached)
+    with open(run / "csv" / "metrics.csv") as f:
+        logged = sorted(int(r["step"]) for r in csv.DictReader(f) if r.get("train/loss"))
+    assert logged == [4, 9]
     assert (run / "acts.h5").stat().st_mtime_ns > before["acts.h5"]
 
 

@@ -164,6 +164,20 @@ def test_a_copied_run_directory_resumes_into_its_own_last_ckpt(compose_cfg, data
     assert (ckpts / "step_00000012.ckpt").is_file()
 
 
+def test_a_run_resumed_in_its_own_directory_keeps_its_earlier_csv_rows(compose_cfg, dataset_parquet, tmp_path):
+    """Resumed from step 4 of an 8-step log: rows 0-3 kept, 4-7 logged again (once each), 8-11 added; losses equal
+    to the uninterrupted run's (Lightning's own CSVLogger deleted the file, leaving only steps 4-11)."""
+    common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.limit_val_batches=0",
+              "validate_after_fit=false", "trainer.val_check_interval=4", "trainer.log_every_n_steps=1"]
+    train(compose_cfg(*common, "trainer.max_steps=12", f"paths.output_dir={tmp_path / 'full'}"))
+    train(compose_cfg(*common, "trainer.max_steps=8", f"paths.output_dir={tmp_path / 'a'}"))
+    train(compose_cfg(*common, "trainer.max_steps=12", f"ckpt_path={tmp_path / 'a' / 'checkpoints' / 'step_00000004.ckpt'}",
+                      f"paths.output_dir={tmp_path / 'a'}"))
+    steps = [int(r["step"]) for r in _rows(tmp_path / "a") if r.get("train/loss")]
+    assert steps == list(range(12))
+    assert _train_losses(tmp_path / "a") == _train_losses(tmp_path / "full")
+
+
 @pytest.mark.slow
 def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
     """16 training trajectories in one full batch: the KL divergence to the targets falls at least 4-fold."""

@@ -30,7 +30,8 @@ def metrics_beside(ckpt: str | Path) -> Path | None:
 def read_metrics(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Each logged metric as ``(steps, values)``, sorted by step; rows without the metric are skipped.
 
-    A resumed run appends to the same file, so a step may repeat: the last value logged for it wins.
+    A run resumed in its own directory keeps the rows logged before its checkpoint (:mod:`slgcm.loggers`);
+    should a step still repeat, the last value logged for it wins.
     """
     try:
         with open(path, newline="") as f:

@@ -57,13 +57,14 @@ def _single_console_log() -> None:
                 lg.removeHandler(h)
 
 
-def _check_checkpoint(path) -> None:
-    """``ckpt_path`` must name a checkpoint written by slgcm-train (checked before any training work)."""
+def _check_checkpoint(path) -> int:
+    """``ckpt_path`` must name a checkpoint written by slgcm-train (checked before any training work); returns
+    its ``global_step``."""
     from slgcm.build import load_checkpoint
 
     if not Path(path).is_file():
         raise ConfigError(f"expected ckpt_path to be a checkpoint file, got {str(path)!r} which does not exist")
-    load_checkpoint(path)  # raises CheckpointError for anything else
+    return load_checkpoint(path).global_step  # raises CheckpointError for anything else
 
 
 def _check_optimiser(module) -> None:
@@ -95,6 +96,7 @@ def train(cfg: DictConfig) -> float | None:
     from hydra.utils import instantiate
 
     from slgcm.build import build_module
+    from slgcm.loggers import ResumableCSVLogger
     from slgcm.runtime import tune_process
 
     # before any tensor work, so that torch's worker threads inherit the flush-to-zero mode (slgcm.runtime)
@@ -102,8 +104,7 @@ def train(cfg: DictConfig) -> float | None:
     seed = cfg.get("seed")
     if seed is None or isinstance(seed, bool) or not isinstance(seed, int):
         raise ConfigError(f"expected an integer seed, got {seed!r}; set seed=... (0 is fine)")
-    if cfg.get("ckpt_path"):
-        _check_checkpoint(cfg.ckpt_path)
+    resume_step = _check_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else 0
     _single_console_log()
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     run_config = OmegaConf.to_container(cfg, resolve=True)
@@ -119,6 +120,9 @@ def train(cfg: DictConfig) -> float | None:
     if not loggers:
         # Lightning refuses a learning-rate monitor without a logger; logger=none must still train.
         callbacks = [c for c in callbacks if not isinstance(c, L.pytorch.callbacks.LearningRateMonitor)]
+    for lg in loggers:
+        if isinstance(lg, ResumableCSVLogger):
+            lg.keep_steps_before = resume_step  # a resumed run keeps the rows logged before its checkpoint
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
     for lg in loggers:
         lg.log_hyperparams(run_config)
