@@ -21,10 +21,12 @@ __all__ = ["BitDropout"]
 class _MaskMul(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x, mask, scale):
-        # A uint8 multiplier already holding the scale (p = 0.5: values 0 and 2) multiplies as it is (the product
-        # takes x's dtype, exactly as with a float multiplier), half the work of converting a mask first.
-        # Otherwise one conversion of the boolean mask to the scaled multiplier, shared by forward and backward.
-        m = mask if mask.dtype == torch.uint8 else mask.to(x.dtype).mul_(scale)
+        # One conversion of the mask to x's dtype, shared by forward and backward: a product of two tensors of one
+        # dtype is vectorised, a mixed uint8 one is not (converting first made forward + backward 0.8-0.85 times
+        # as long, docs/benchmarks.md). A uint8 mask already holds the scale (p = 0.5: values 0 and 2).
+        m = mask.to(x.dtype)
+        if mask.dtype != torch.uint8:
+            m.mul_(scale)
         ctx.save_for_backward(m)
         return x * m
 

@@ -14,6 +14,7 @@ import torch
 from torch import nn
 
 from slgcm.errors import ConfigError
+from slgcm.softmax import softmax
 
 __all__ = ["PlaceCells", "HeadDirectionCells", "TARGET_TYPES"]
 
@@ -179,7 +180,7 @@ class HeadDirectionCells(nn.Module):
     def code(self, hd: torch.Tensor) -> torch.Tensor:
         """Target distribution (..., M) for headings (...) in radians."""
         with torch.autocast(hd.device.type, enabled=False):
-            return torch.softmax(self.kappa * torch.cos(hd.float().unsqueeze(-1) - self.directions), dim=-1)
+            return softmax(self.kappa * torch.cos(hd.float().unsqueeze(-1) - self.directions))
 
     def decode(self, probs: torch.Tensor) -> torch.Tensor:
         """Heading (...) in radians: the probability-weighted circular mean of the preferred directions."""

@@ -15,6 +15,7 @@ from slgcm.dataset import Manifest, iter_shard_blocks, read_manifest
 from slgcm.ensembles import HeadDirectionCells, PlaceCells
 from slgcm.errors import ConfigError
 from slgcm.model import GridCellNet
+from slgcm.softmax import softmax
 from slgcm.writers import open_writer
 
 __all__ = ["EXPORT_FIELDS", "run_network", "iter_split", "export_activations", "export_shapes", "export_meta",
@@ -44,7 +45,7 @@ def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, blo
              for k, v in block.items() if k != "traj_id"}
         out = net(t["ego_vel"], place.code(t["init_pos"]), hd.code(t["init_hd"]))
         dec_pos = place.decode(out.pc_logits, decode_k)
-        dec_hd = hd.decode(torch.softmax(out.hd_logits, -1))
+        dec_hd = hd.decode(softmax(out.hd_logits))
     finally:
         net.train(was_training)
     n = len(t["ego_vel"])

@@ -12,6 +12,7 @@ from slgcm.ensembles import HeadDirectionCells, PlaceCells
 from slgcm.errors import ConfigError, TrainingError
 from slgcm.loss import DEFAULT_DECAYED, l2_penalty, readout_cross_entropy
 from slgcm.model import Features, GridCellNet, NetOutput
+from slgcm.softmax import softmax
 
 __all__ = ["GridCellModule", "NonFiniteWatch", "wrap_angle"]
 
@@ -148,7 +149,7 @@ class GridCellModule(L.LightningModule):
         """Decoded positions (B, T, 2) in metres and headings (B, T) in radians."""
         # top-k of logits equals top-k of the softmax, so the softmax is skipped for positions.
         pos = self.place.decode(out.pc_logits.float(), self.decode_k)
-        hd = self.hd.decode(torch.softmax(out.hd_logits.float(), -1))
+        hd = self.hd.decode(softmax(out.hd_logits.float()))
         return pos, hd
 
     def training_step(self, batch, batch_idx):
