@@ -38,15 +38,16 @@ def val_errors(run: Path) -> dict[int, float]:
 
 
 def nearest_error(errs: dict[int, float], step: int) -> float:
-    """The error logged nearest ``step``, or NaN when none was logged within the usual validation interval (the
-    median gap between logged steps): a log that starts later, e.g. of a run continued from a copy, must not lend
-    its first value to every earlier snapshot."""
+    """The error logged nearest ``step``, or NaN when none was logged within half the usual validation interval
+    (the median gap between logged steps; at least 1 step, as validation is logged at the step before the weights
+    a snapshot of step G holds): a log that starts later, e.g. of a run continued from a copy, must not lend its
+    first value to every earlier snapshot."""
     if not errs:
         return float("nan")
     steps = np.array(sorted(errs))
-    gap = float(np.median(np.diff(steps))) if steps.size > 1 else 0.0
+    tol = max(1.0, float(np.median(np.diff(steps))) / 2) if steps.size > 1 else 1.0
     k = int(steps[np.argmin(np.abs(steps - step))])
-    return errs[k] if abs(k - step) <= gap else float("nan")
+    return errs[k] if abs(k - step) <= tol else float("nan")
 
 
 def score(gridstats: str, snapshot: Path, nulls: list[Path], out: Path) -> dict[str, np.ndarray]:

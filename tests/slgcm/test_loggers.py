@@ -12,9 +12,9 @@ def _read(path):
         return list(csv.DictReader(f))
 
 
-def _logger(tmp_path, keep):
+def _logger(tmp_path, keep, old=OLD):
     (tmp_path / "csv").mkdir(exist_ok=True)
-    (tmp_path / "csv" / "metrics.csv").write_text(OLD)
+    (tmp_path / "csv" / "metrics.csv").write_text(old)
     lg = ResumableCSVLogger(save_dir=str(tmp_path), name="csv", version="")
     lg.keep_steps_before = keep
     return lg
@@ -26,6 +26,7 @@ def test_rows_before_the_resumed_step_are_kept_and_later_ones_replaced(tmp_path)
     lg.save()
     rows = _read(tmp_path / "csv" / "metrics.csv")
     assert [(r["step"], r["train/loss"]) for r in rows] == [("0", "3.0"), ("1", "2.5"), ("2", "9.0")]
+    assert not (tmp_path / "csv" / "metrics.csv.tmp").exists()
 
 
 def test_a_new_column_rewrites_the_header_and_keeps_the_old_rows(tmp_path):
@@ -36,6 +37,28 @@ def test_a_new_column_rewrites_the_header_and_keeps_the_old_rows(tmp_path):
     assert list(rows[0]) == ["epoch", "step", "train/loss", "val/loss"]
     assert [(r["step"], r["train/loss"], r["val/loss"]) for r in rows] == [
         ("0", "3.0", ""), ("1", "2.5", ""), ("2", "2.0", ""), ("3", "", "7.0")]
+    assert not (tmp_path / "csv" / "metrics.csv.tmp").exists()
+
+
+def test_the_evaluation_after_the_earlier_fit_is_kept(tmp_path):
+    """validate_after_fit logs at the checkpoint's own step G (rows during fit sit at G - 1): resumed from G, that
+    row stays, and a training row at G (logged by a run that went on past the checkpoint) goes."""
+    old = "epoch,step,train/loss,val/loss\n0,1,2.5,\n0,1,,4.0\n1,2,,3.9\n1,2,2.1,\n"
+    lg = _logger(tmp_path, keep=2, old=old)
+    lg.log_metrics({"train/loss": 1.0}, step=2)
+    lg.save()
+    rows = _read(tmp_path / "csv" / "metrics.csv")
+    assert [(r["step"], r["train/loss"], r["val/loss"]) for r in rows] == [
+        ("1", "2.5", ""), ("1", "", "4.0"), ("2", "", "3.9"), ("2", "1.0", "")]
+
+
+def test_an_unsorted_header_is_rewritten_in_the_order_new_rows_are_appended_in(tmp_path):
+    lg = _logger(tmp_path, keep=2, old="train/loss,step,epoch\n3.0,0,0\n2.5,1,0\n2.0,2,0\n")
+    lg.log_metrics({"train/loss": 9.0, "epoch": 1}, step=2)
+    lg.save()
+    rows = _read(tmp_path / "csv" / "metrics.csv")
+    assert [(r["epoch"], r["step"], r["train/loss"]) for r in rows] == [("0", "0", "3.0"), ("0", "1", "2.5"),
+                                                                         ("1", "2", "9.0")]
 
 
 def test_a_run_that_does_not_resume_starts_the_file_afresh(tmp_path):
@@ -44,4 +67,3 @@ def test_a_run_that_does_not_resume_starts_the_file_afresh(tmp_path):
     lg.save()
     rows = _read(tmp_path / "csv" / "metrics.csv")
     assert [(r["step"], r["train/loss"]) for r in rows] == [("0", "4.0")]
-    assert not (tmp_path / "csv" / "metrics.csv.tmp").exists()

@@ -34,6 +34,22 @@ def test_minus_infinity_entries_get_zero_probability():
     assert torch.equal(log_softmax(x), torch.log_softmax(x, -1))
 
 
+def test_undefined_rows_are_nan_as_in_torch():
+    x = torch.tensor([[-math.inf, -math.inf], [math.nan, 0.0], [0.0, 1.0]])
+    for ours, theirs in ((softmax, torch.softmax), (log_softmax, torch.log_softmax)):
+        got, want = ours(x), theirs(x, -1)
+        assert torch.isnan(got[:2]).all() and torch.isnan(want[:2]).all()
+        assert torch.allclose(got[2], want[2], atol=1e-7)
+
+
+def test_non_contiguous_empty_and_zero_dimensional_inputs():
+    x = torch.randn(12, 50).T  # (50, 12), not contiguous
+    assert not x.is_contiguous()
+    assert torch.allclose(softmax(x), torch.softmax(x, -1), atol=1e-7)
+    assert softmax(torch.empty(0, 12)).shape == (0, 12)
+    assert torch.equal(softmax(torch.tensor(3.0)), torch.softmax(torch.tensor(3.0), -1))
+
+
 def test_wide_axes_and_inputs_needing_a_gradient_go_to_torch():
     x = torch.randn(64, 256)
     assert torch.equal(softmax(x), torch.softmax(x, -1))

@@ -3,8 +3,9 @@
 Lightning's ``CSVLogger`` deletes an existing ``metrics.csv`` when its writer starts, so a run resumed in its own
 directory (what scripts/experiment.sh does, and what copying a run directory to continue it does) lost every row
 logged before the checkpoint. :class:`ResumableCSVLogger` keeps the rows of the steps before the step it resumes
-from and drops the later ones, which the resumed run logs again; a run that does not resume starts the file afresh,
-as Lightning's does.
+from (and the evaluation logged after the earlier fit, at that step) and drops the later ones, which the resumed
+run logs again; a run that does not resume starts the file afresh, as Lightning's does. Every rewrite of the file
+goes through a temporary name.
 """
 
 from __future__ import annotations
@@ -25,12 +26,30 @@ def _step(row: dict[str, str]) -> float:
         return float("nan")
 
 
+def _keep(row: dict[str, str], before: int) -> bool:
+    """Whether a row of the earlier run stays: steps before the resumed one, and at that step the evaluation that
+    ran after the earlier fit (``validate_after_fit`` logs at the checkpoint's own step; rows logged during fit sit
+    at the step before the weights they saw), which the resumed run does not repeat."""
+    step = _step(row)  # (NaN compares False: rows without a step go)
+    if step < before:
+        return True
+    return step == before and not any(v for k, v in row.items() if k and k.startswith("train/"))
+
+
 class _KeepingWriter(ExperimentWriter):
     """Lightning's CSV writer, keeping the rows of steps before ``keep_steps_before`` of an existing file."""
 
     def __init__(self, log_dir: str, keep_steps_before: int = 0):
         self._keep_steps_before = int(keep_steps_before)
         super().__init__(log_dir)
+
+    def _write_atomically(self, fieldnames: list[str], rows: list[dict[str, str]]) -> None:
+        tmp = self.metrics_file_path + ".tmp"
+        with self._fs.open(tmp, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fieldnames, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(rows)
+        self._fs.mv(tmp, self.metrics_file_path)
 
     def _check_log_dir_exists(self) -> None:
         # Called by the base __init__ in place of Lightning's deletion of metrics.csv.
@@ -39,20 +58,22 @@ class _KeepingWriter(ExperimentWriter):
             return
         with self._fs.open(path, "r", newline="") as f:
             reader = csv.DictReader(f)
-            header = list(reader.fieldnames or [])
-            # (a NaN step compares False, so rows without a step go too)
-            kept = [r for r in reader if _step(r) < self._keep_steps_before]
+            header = [k for k in reader.fieldnames or [] if k]
+            kept = [r for r in reader if _keep(r, self._keep_steps_before)]
         if not kept or "step" not in header:
             self._fs.rm_file(path)
             return
-        tmp = path + ".tmp"
-        with self._fs.open(tmp, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=header)
-            writer.writeheader()
-            writer.writerows(kept)
-        self._fs.mv(tmp, path)
-        # the file's header (written sorted by Lightning) is the column order that new rows are appended in
-        self.metrics_keys = header
+        # Lightning appends in sorted column order (it sorts metrics_keys on every save), so the kept rows are
+        # rewritten under a sorted header whatever order the file had.
+        self.metrics_keys = sorted(header)
+        self._write_atomically(self.metrics_keys, kept)
+
+    def _rewrite_with_new_header(self, fieldnames: list[str]) -> None:
+        # Lightning rewrites the file in place when a new column appears; a crash then would lose the kept rows,
+        # which the resumed run does not log again.
+        with self._fs.open(self.metrics_file_path, "r", newline="") as f:
+            rows = list(csv.DictReader(f))
+        self._write_atomically(fieldnames, rows)
 
 
 class ResumableCSVLogger(CSVLogger):

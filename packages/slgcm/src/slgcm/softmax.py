@@ -1,10 +1,11 @@
 """Softmax and log-softmax along the last axis, fast when that axis is short (the 12 head-direction cells).
 
 On a CPU, ``torch.softmax`` and ``torch.log_softmax`` vectorise along the softmax axis, so an axis shorter than
-the vector width runs one row at a time: for (25,600, 12) float32 arrays they took 12-14 ms each on one thread,
-against about 1 ms for the same values from reductions that vectorise across rows (the row maximum, ``exp``, the row
-sum; docs/benchmarks.md). The algorithm is torch's own (shift by the row maximum, then normalise), so the results
-agree to rounding. Other axes, devices and dtypes go to torch.
+the vector width runs one row at a time: for (25,600, 12) float32 arrays they took 5.7 ms each on one thread (3.3
+on two), against about 1 ms for the same values from reductions that vectorise across rows (the row maximum,
+``exp``, the row sum; docs/benchmarks.md). The algorithm is torch's own (shift by the row maximum, then normalise),
+so the results agree to rounding (within 4e-7 for probabilities, 2e-6 for log-probabilities, in float32), though
+not bit for bit. Other axes, devices and dtypes, and inputs that need a gradient, go to torch.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ SHORT_AXIS = 16
 
 def _short(x: torch.Tensor) -> bool:
     # (the in-place steps below are not differentiable: a tensor that needs a gradient goes to torch)
-    return (x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64) and 0 < x.shape[-1] < SHORT_AXIS
+    return (x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64) and x.dim() > 0
+            and 0 < x.shape[-1] < SHORT_AXIS
             and not (x.requires_grad and torch.is_grad_enabled()))
 
 
