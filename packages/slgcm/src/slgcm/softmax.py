@@ -44,17 +44,7 @@ def softmax(x: torch.Tensor) -> torch.Tensor:
 
 
 def log_softmax(x: torch.Tensor) -> torch.Tensor:
-    """``torch.log_softmax(x, -1)``, faster for a last axis shorter than :data:`SHORT_AXIS` on a CPU.
-
-    Parameters
-    ----------
-    x : torch.Tensor of shape (..., K)
-
-    Returns
-    -------
-    torch.Tensor of shape (..., K)
-        Log-probabilities along the last axis.
-    """
+    """``torch.log_softmax(x, -1)``: the log-probabilities (..., K) of :func:`softmax`, by the same fast path."""
     if not _short(x):
         return torch.log_softmax(x, -1)
     s = torch.sub(x, x.amax(-1, keepdim=True))
