@@ -72,7 +72,8 @@ def test_two_point_multirun_sweep(dataset_parquet, tmp_path):
     assert a[0] == b[0] and a[9] != b[9]
 
 
-@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "bad_seed", "bad_lr", "not_a_checkpoint"])
+@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "bad_seed", "bad_lr", "not_a_checkpoint",
+                                  "unknown_key", "unknown_preset", "bad_syntax"])
 def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset, tmp_path, case):
     if case == "no_gpu" and torch.cuda.is_available():
         pytest.skip("a GPU is present")
@@ -87,12 +88,18 @@ def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset
                              "expected a torch checkpoint"),
         "missing_data": ([f"data.root={tmp_path / 'missing'}"], "expected a dataset directory"),
         "no_gpu": ([f"data.root={dataset_parquet}", "trainer.accelerator=gpu"], "No supported gpu backend"),
+        # Hydra reports these in 5-15 lines; slgcm-train composes the config first and says it in one
+        "unknown_key": (["optim.lrr=1"], "Could not override 'optim.lrr'; To append to your config use +optim.lrr=1"),
+        "unknown_preset": (["cells=nope"], "Available options in 'cells': dos, gaussian, onehot"),
+        "bad_syntax": (["data.root"], "Error parsing override 'data.root'"),
     }[case]
     p = _run(["experiment=smoke", *args, f"hydra.run.dir={tmp_path / 'r'}"], cwd=tmp_path)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     lines = [x for x in p.stderr.splitlines() if x.startswith("slgcm-train: error:")]
     assert len(lines) == 1 and msg in lines[0]
+    if case in ("unknown_key", "unknown_preset", "bad_syntax"):
+        assert p.stderr.count("\n") == 1  # nothing else: the run never started
 
 
 def test_same_seed_same_first_100_losses(compose_cfg, dataset_parquet, tmp_path):

@@ -155,10 +155,52 @@ def _task(cfg: DictConfig) -> float | None:
         sys.exit(2)
 
 
+def _one_line(exc: BaseException) -> str:
+    """Hydra's composition error (several lines: a message, option lists, the config search path) as one line."""
+    parts, lines = [], str(exc).splitlines()
+    i = 0
+    while i < len(lines):
+        line = lines[i].strip()
+        if line.startswith("Config search path"):
+            break
+        if line.startswith("Available options in"):
+            options = []
+            while i + 1 < len(lines) and lines[i + 1].startswith("\t"):
+                i += 1
+                options.append(lines[i].strip())
+            line = f"{line} {', '.join(options)}"
+        if line:
+            parts.append(line.rstrip("."))
+        i += 1
+    cause = str(exc.__cause__ or "").strip().splitlines()
+    return "; ".join(parts) + (f" ({cause[0]})" if cause else "")
+
+
+def _check_overrides(path: Path, overrides: list[str]) -> None:
+    """Compose the config once before Hydra does, so that a bad override (an unknown key or preset, a syntax error)
+    is one error line; Hydra's own report of it takes several. Nothing is instantiated."""
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
+
+    try:
+        with initialize_config_dir(config_dir=str(path), version_base="1.3", job_name="slgcm-train"):
+            compose("train", overrides=overrides)
+    except (HydraException, OmegaConfBaseException) as exc:
+        unknown_key = isinstance(exc.__cause__, (ConfigKeyError, ConfigAttributeError))
+        hint = "; `slgcm-train --cfg job` prints every key" if unknown_key else ""
+        raise ConfigError(_one_line(exc) + hint) from None
+
+
 def main() -> None:
     """Console entry point (``slgcm-train [overrides] [-m]``)."""
+    args = sys.argv[1:]
     try:
         path = config_dir()
+        # Overrides alone (no Hydra flag such as -m, --cfg or --config-dir, which change what is composed) are
+        # checked first; everything else is left to Hydra.
+        if args and not any(a.startswith("-") for a in args):
+            _check_overrides(path, args)
     except SlgcmError as exc:
         print(f"slgcm-train: error: {exc}", file=sys.stderr)
         sys.exit(2)
