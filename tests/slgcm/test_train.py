@@ -183,6 +183,17 @@ def test_a_run_resumed_in_its_own_directory_keeps_its_earlier_csv_rows(compose_c
     steps = [int(r["step"]) for r in _rows(tmp_path / "a") if r.get("train/loss")]
     assert steps == list(range(12))
     assert _train_losses(tmp_path / "a") == _train_losses(tmp_path / "full")
+    # from the last.ckpt written after fit, at an epoch's end (32 trajectories at batch 8): Lightning's restore
+    # counted one logging step too many there, so every row of the resumed run was one step late
+    val = [*common, "trainer.limit_val_batches=1"]
+    train(compose_cfg(*val, "trainer.max_steps=12", f"paths.output_dir={tmp_path / 'full-val'}"))
+    train(compose_cfg(*val, "trainer.max_steps=8", f"paths.output_dir={tmp_path / 'b'}"))
+    train(compose_cfg(*val, "trainer.max_steps=12", f"ckpt_path={tmp_path / 'b' / 'checkpoints' / 'last.ckpt'}",
+                      f"paths.output_dir={tmp_path / 'b'}"))
+    rows, full = _rows(tmp_path / "b"), _rows(tmp_path / "full-val")
+    assert [int(r["step"]) for r in rows if r.get("train/loss")] == list(range(12))
+    assert _train_losses(tmp_path / "b") == _train_losses(tmp_path / "full-val")
+    assert [r["step"] for r in rows if r.get("val/loss")] == [r["step"] for r in full if r.get("val/loss")]
 
 
 @pytest.mark.slow

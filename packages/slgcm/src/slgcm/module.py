@@ -152,6 +152,16 @@ class GridCellModule(L.LightningModule):
         hd = self.hd.decode(softmax(out.hd_logits.float()))
         return pos, hd
 
+    def on_train_batch_start(self, batch, batch_idx) -> None:
+        # Lightning logs at its loop's count of optimiser steps, which its restore from a checkpoint saved at the
+        # run's last step after a validation sets one too high (it assumes the count was saved before its
+        # increment): every row of a resumed run was then one step late, and no train row was written at all
+        # (they are logged when (step + 1) % log_every_n_steps == 0, Lightning writes when its count + 1 is).
+        # With one optimiser the count is global_step, so it is set from it.
+        loop = self._trainer.fit_loop.epoch_loop if self._trainer is not None else None
+        if loop is not None and hasattr(loop, "_batches_that_stepped"):
+            loop._batches_that_stepped = self._trainer.global_step
+
     def training_step(self, batch, batch_idx):
         terms = self.losses(batch, self.features(batch).readout_input)
         trainer = self._trainer
