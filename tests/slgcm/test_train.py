@@ -37,6 +37,8 @@ def test_slgcm_train_smoke_console_script(dataset_parquet, tmp_path):
     p = _run(["experiment=smoke", f"data.root={dataset_parquet}", f"hydra.run.dir={run}", "logger=default"],
              cwd=tmp_path)
     assert p.returncode == 0, p.stderr[-2000:]
+    # Lightning 2.6's use of a torch class deprecated in 2.13 warned on every run; slgcm-train silences that one
+    assert "LeafSpec" not in p.stderr + p.stdout
     assert (run / "checkpoints" / "last.ckpt").is_file()
     assert list((run / "tensorboard").glob("events.out.tfevents.*"))
     assert (run / "checkpoints" / "step_00000020.ckpt").is_file()

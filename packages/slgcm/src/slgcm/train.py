@@ -57,6 +57,19 @@ def _single_console_log() -> None:
                 lg.removeHandler(h)
 
 
+def _silence_known_third_party_warnings() -> None:
+    """Hide the one warning every run printed that no user can act on.
+
+    Lightning 2.6 still builds torch's ``LeafSpec``, which torch 2.13 deprecates with a FutureWarning on first use
+    (a message about Lightning's internals, printed in the middle of every training log). Only that message is
+    silenced; every other warning still shows.
+    """
+    import warnings
+
+    warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated",
+                            category=FutureWarning)
+
+
 def _check_checkpoint(path) -> int:
     """``ckpt_path`` must name a checkpoint written by slgcm-train (checked before any training work); returns
     its ``global_step``."""
@@ -106,6 +119,7 @@ def train(cfg: DictConfig) -> float | None:
         raise ConfigError(f"expected an integer seed, got {seed!r}; set seed=... (0 is fine)")
     resume_step = _check_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else 0
     _single_console_log()
+    _silence_known_third_party_warnings()
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     run_config = OmegaConf.to_container(cfg, resolve=True)
     datamodule = instantiate(cfg.data)
