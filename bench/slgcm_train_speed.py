@@ -181,19 +181,27 @@ def lightning_run(data: Path, B: int, steps: int, precision: str = "32-true", ou
     return timer.steps * B * devices / (timer.t1 - timer.t0)
 
 
-def ddp_rate(data: Path, B: int, steps: int) -> float:
-    """``lightning_bf16`` with ``trainer=ddp_cpu`` (two ranks of one thread each), global batch B, measured in a
-    child process: Lightning relaunches the command line for the second rank, so it cannot run in this one."""
-    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}  # Lightning then gives each rank 1 thread
-    cmd = [sys.executable, __file__, "--threads", "1", "--_child", "ddp", str(data), str(B // 2), str(steps)]
+def run_child(threads: int, kind: str, *args, env: dict | None = None, timeout: float | None = None) -> dict:
+    """Run this script as ``--_child KIND ARGS`` in a fresh process and return the JSON of its last output line.
+
+    A child measures what this process cannot: peak memory from a fresh start, or DDP, whose second rank Lightning
+    launches by rerunning the command line."""
+    cmd = [sys.executable, __file__, "--threads", str(threads), "--_child", kind, *map(str, args)]
     try:
-        out = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+        out = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     except subprocess.TimeoutExpired as e:
-        raise RuntimeError(f"the DDP child did not finish in 600 s (a hung rendezvous?): {' '.join(cmd)}") from e
+        raise RuntimeError(f"the {kind} child did not finish in {timeout} s: {' '.join(cmd)}") from e
     lines = out.stdout.strip().splitlines()
     if out.returncode or not lines:
-        raise RuntimeError(f"the DDP child failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
-    return json.loads(lines[-1])["rate"]
+        raise RuntimeError(f"the {kind} child failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+    return json.loads(lines[-1])
+
+
+def ddp_rate(data: Path, B: int, steps: int) -> float:
+    """``lightning_bf16`` with ``trainer=ddp_cpu`` (two ranks of one thread each), global batch B, in a child."""
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}  # Lightning then gives each rank 1 thread
+    # (a timeout: a rendezvous that hangs would otherwise stop the whole benchmark)
+    return run_child(1, "ddp", data, B // 2, steps, env=env, timeout=600)["rate"]
 
 
 def probe_ddp(data: Path, B: int, steps: int) -> None:
@@ -304,13 +312,10 @@ def main() -> None:
                 reps = ", ".join(f"{x:,.0f}" for x in v)
                 print(f"batch {B:>3}  {k:<10} {med:>8,.0f} traj/s  ratio {med / base:4.2f}  (reps: {reps})")
         if args.probe_memory:
-            child = [sys.executable, __file__, "--threads", str(args.threads), "--_child"]
-            out = subprocess.run([*child, "train", str(data)], capture_output=True, text=True, check=True)
-            print(out.stdout.strip().splitlines()[-1])
+            print(json.dumps(run_child(args.threads, "train", data)))
             ckpt = Path(tmp) / "m.ckpt"
             _save_ckpt(data, ckpt)
-            out = subprocess.run([*child, "export", str(data), str(ckpt)], capture_output=True, text=True, check=True)
-            print(out.stdout.strip().splitlines()[-1], "(whole train split:",
+            print(json.dumps(run_child(args.threads, "export", data, ckpt)), "(whole train split:",
                   f"{sum(s['n_trajectories'] for s in json.loads((data / 'manifest.json').read_text())['shards'] if s['split'] == 'train'):,} trajectories)")
 
 
