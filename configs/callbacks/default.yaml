@@ -1,5 +1,5 @@
 model_checkpoint:
-  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  _target_: slgcm.checkpointing.StepCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
   filename: "step_{step:08d}"
   auto_insert_metric_name: false

@@ -4,7 +4,7 @@
 # two threads at global batches of 512-1,024, 0.89-1.27x at 256 and only 0.70-0.97x at 10-128
 # (docs/benchmarks.md), so this is for large batches. data.batch_size is per rank (data.batch_size=256 trains on a
 # global batch of 512). bf16-mixed needs
-# AVX512-BF16 or AMX (trainer.precision=32-true otherwise).
+# bf16 LSTM kernels (AVX512-BF16 or AMX): elsewhere slgcm-train falls back to 32-true with one warning line.
 defaults:
   - default
 accelerator: cpu

@@ -5,11 +5,13 @@ accelerator: auto
 devices: auto
 num_nodes: 1
 strategy: auto
-# 32-true, bf16-mixed (CPU with AVX512-BF16/AMX or a GPU), 16-mixed (GPU)
+# 32-true, bf16-mixed (CPU with AVX512-BF16/AMX or a GPU; on other CPUs slgcm-train falls back to 32-true with a
+# warning), 16-mixed (GPU)
 precision: 32-true
 max_steps: 100000
 max_epochs: -1
-# wall-clock cap as DD:HH:MM:SS (null: none); training stops at whichever of max_steps / max_time comes first
+# wall-clock cap as DD:HH:MM:SS (null: none); training stops at whichever of max_steps / max_time comes first.
+# A run with none of max_steps, max_epochs and max_time set is refused.
 max_time: null
 val_check_interval: 2000
 check_val_every_n_epoch: null

@@ -11,6 +11,7 @@ import pytest
 import torch
 import yaml
 
+from slgcm.precision import cpu_bf16_lstm_supported
 from slgcm.train import train
 
 BIN = Path(sys.executable).parent
@@ -232,7 +233,8 @@ def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
 
 @pytest.mark.slow
 def test_ddp_on_two_cpu_processes(dataset_parquet, tmp_path):
-    """``trainer=ddp_cpu``: two gloo ranks of one thread each (bf16-mixed), each on its own part of the data."""
+    """``trainer=ddp_cpu``: two gloo ranks of one thread each, each on its own part of the data, in bf16-mixed
+    where the CPU has bf16 LSTM kernels and in 32-true (one warning line, not one per rank) where it has not."""
     run = tmp_path / "ddp"
     p = _run(["experiment=smoke", "trainer=ddp_cpu", f"data.root={dataset_parquet}", f"hydra.run.dir={run}",
               "trainer.max_steps=4", "trainer.limit_val_batches=0", "validate_after_fit=false", *FAST], cwd=tmp_path)
@@ -241,17 +243,61 @@ def test_ddp_on_two_cpu_processes(dataset_parquet, tmp_path):
     assert ckpt["global_step"] == 4
     assert "MEMBER: 2/2" in p.stdout + p.stderr + (run / "train.log").read_text()  # the second rank joined
     trainer_cfg = ckpt["slgcm"]["config"]["trainer"]
+    bf16 = cpu_bf16_lstm_supported()
     assert (trainer_cfg["accelerator"], trainer_cfg["devices"], trainer_cfg["strategy"], trainer_cfg["precision"]) == (
-        "cpu", 2, "ddp", "bf16-mixed")
+        "cpu", 2, "ddp", "bf16-mixed" if bf16 else "32-true")
+    assert p.stderr.count("needs bf16 LSTM kernels") == (0 if bf16 else 1)
 
 
-def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path):
-    cfg = compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.precision=bf16-mixed",
-                      "trainer.max_steps=3", "trainer.log_every_n_steps=1", "trainer.limit_val_batches=0",
-                      "validate_after_fit=false")
-    train(cfg)
-    losses = _train_losses(tmp_path / "run")
+def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path, capsys):
+    """bf16-mixed trains in bf16 where the CPU has bf16 LSTM kernels; elsewhere it falls back to 32-true with one
+    warning line and gives exactly the losses of a 32-true run of the same seed."""
+    common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.max_steps=3",
+              "trainer.log_every_n_steps=1", "trainer.limit_val_batches=0", "validate_after_fit=false"]
+    train(compose_cfg(*common, "trainer.precision=bf16-mixed", f"paths.output_dir={tmp_path / 'bf16'}"))
+    warned = capsys.readouterr().err.count("needs bf16 LSTM kernels")
+    losses = _train_losses(tmp_path / "bf16")
     assert sorted(losses) == [0, 1, 2] and all(np.isfinite(list(losses.values())))
+    stored = torch.load(tmp_path / "bf16" / "checkpoints" / "last.ckpt", weights_only=False)["slgcm"]["config"]
+    train(compose_cfg(*common, "trainer.precision=32-true", f"paths.output_dir={tmp_path / 'fp32'}"))
+    fp32 = _train_losses(tmp_path / "fp32")
+    if cpu_bf16_lstm_supported():
+        assert warned == 0 and stored["trainer"]["precision"] == "bf16-mixed" and "precision_fallback" not in stored
+        assert losses != fp32  # bf16 rounding changes the losses: the run really computed in bf16
+        assert all(abs(losses[s] - fp32[s]) < 0.05 * fp32[s] for s in fp32)
+    else:
+        assert warned == 1 and stored["trainer"]["precision"] == "32-true"
+        assert stored["precision_fallback"] == "bf16-mixed -> 32-true: no bf16 LSTM kernels on this CPU"
+        assert losses == fp32
+
+
+def test_bf16_fallback_when_the_probe_says_no(compose_cfg, dataset_parquet, tmp_path, capsys, monkeypatch):
+    """The fallback path on every machine: a CPU without bf16 LSTM kernels (the probe patched to say so)."""
+    import slgcm.precision
+
+    monkeypatch.setattr(slgcm.precision, "cpu_bf16_lstm_supported", lambda: False)
+    train(compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer=ddp_cpu",
+                      "trainer.devices=1", "trainer.strategy=auto", "trainer.max_steps=2",
+                      "trainer.limit_val_batches=0", "validate_after_fit=false"))
+    err = capsys.readouterr().err
+    assert err.count("\n") >= 1 and err.count("slgcm-train: warning: trainer.precision=bf16-mixed needs bf16") == 1
+    stored = torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=False)["slgcm"]["config"]
+    assert stored["trainer"]["precision"] == "32-true"
+
+
+def test_the_bf16_probe_agrees_with_the_cpu_flags():
+    """An independent reading: CPUs with AVX512-BF16 or AMX run bf16 LSTMs; x86 CPUs without AVX512 do not."""
+    try:
+        flags = next(line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags"))
+    except (OSError, StopIteration):
+        pytest.skip("no /proc/cpuinfo flags on this system")
+    flags = set(flags.split(":", 1)[1].split())
+    if flags & {"avx512_bf16", "amx_bf16"}:
+        assert cpu_bf16_lstm_supported()
+    elif "avx2" in flags and not any(f.startswith("avx512") for f in flags):
+        assert not cpu_bf16_lstm_supported()
+    else:
+        pytest.skip(f"AVX512 without BF16 ({sorted(f for f in flags if f.startswith('avx512'))}): oneDNN decides")
 
 
 @pytest.mark.parametrize("data", [["data.mode=memory"],

@@ -1,16 +1,21 @@
 """Typed errors of slgcm.
 
 Every message follows "expected X, got Y" and says what to do, so that the command-line tools can print it as one
-line and exit non-zero without a traceback.
+line and exit non-zero without a traceback. ``exit_code`` is the status the tools exit with: 2 for invalid input
+(a value, a dataset, a checkpoint: the user fixes the input), 1 for failures at run time (a full disk, a diverging
+run: the same command can succeed once the cause is gone).
 """
 
 from __future__ import annotations
 
-__all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError", "TrainingError"]
+__all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError", "TrainingError", "StorageError"]
 
 
 class SlgcmError(Exception):
     """Base class of every error raised on purpose by slgcm."""
+
+    #: status of the command-line tools for this error (2: invalid input)
+    exit_code = 2
 
 
 class DatasetError(SlgcmError):
@@ -27,3 +32,11 @@ class CheckpointError(SlgcmError):
 
 class TrainingError(SlgcmError):
     """Training went wrong in a way the configuration can fix (e.g. the loss became NaN or infinite)."""
+
+    exit_code = 1
+
+
+class StorageError(SlgcmError):
+    """A file could not be written: the disk is full, or the folder is not writable."""
+
+    exit_code = 1

@@ -11,12 +11,18 @@ goes through a temporary name.
 from __future__ import annotations
 
 import csv
+import io
+import os
+from pathlib import Path
 
+from lightning.pytorch.core.saving import save_hparams_to_yaml
 from lightning.pytorch.loggers import CSVLogger
 from lightning.pytorch.loggers.csv_logs import ExperimentWriter
 from lightning.pytorch.loggers.logger import rank_zero_experiment
 
-__all__ = ["ResumableCSVLogger"]
+from slgcm.atomic import atomic_path
+
+__all__ = ["ResumableCSVLogger", "read_complete_rows", "logged_row"]
 
 
 def _step(row: dict[str, str]) -> float:
@@ -24,6 +30,31 @@ def _step(row: dict[str, str]) -> float:
         return float(row.get("step") or "nan")
     except ValueError:
         return float("nan")
+
+
+def read_complete_rows(path: str | Path) -> tuple[list[str], list[dict[str, str]]]:
+    """Header and rows of a metrics CSV, without a last line that a kill cut short.
+
+    Lightning appends rows; a process killed in the middle of an append leaves a last line without its newline
+    (or with fewer fields than the header), whose numbers may be cut mid-digit. Such a line is dropped.
+    """
+    with open(path, newline="") as f:
+        text = f.read()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    header = [k for k in reader.fieldnames or [] if k]
+    rows = [r for r in reader if None not in r and None not in r.values()]
+    return header, rows
+
+
+def logged_row(path: str | Path, step: int, prefix: str) -> dict[str, str] | None:
+    """The last row of a metrics CSV at ``step`` holding a value whose column starts with ``prefix``, or None."""
+    if not os.path.isfile(path):
+        return None
+    _, rows = read_complete_rows(path)
+    hits = [r for r in rows if _step(r) == step and any(v for k, v in r.items() if k.startswith(prefix))]
+    return hits[-1] if hits else None
 
 
 def _keep(row: dict[str, str], before: int) -> bool:
@@ -44,22 +75,18 @@ class _KeepingWriter(ExperimentWriter):
         super().__init__(log_dir)
 
     def _write_atomically(self, fieldnames: list[str], rows: list[dict[str, str]]) -> None:
-        tmp = self.metrics_file_path + ".tmp"
-        with self._fs.open(tmp, "w", newline="") as f:
+        with atomic_path(self.metrics_file_path) as tmp, open(tmp, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=fieldnames, extrasaction="ignore")
             writer.writeheader()
             writer.writerows(rows)
-        self._fs.mv(tmp, self.metrics_file_path)
 
     def _check_log_dir_exists(self) -> None:
         # Called by the base __init__ in place of Lightning's deletion of metrics.csv.
         path = self.metrics_file_path
         if not self._fs.isfile(path):
             return
-        with self._fs.open(path, "r", newline="") as f:
-            reader = csv.DictReader(f)
-            header = [k for k in reader.fieldnames or [] if k]
-            kept = [r for r in reader if _keep(r, self._keep_steps_before)]
+        header, rows = read_complete_rows(path)
+        kept = [r for r in rows if _keep(r, self._keep_steps_before)]
         if not kept or "step" not in header:
             self._fs.rm_file(path)
             return
@@ -68,11 +95,15 @@ class _KeepingWriter(ExperimentWriter):
         self.metrics_keys = sorted(header)
         self._write_atomically(self.metrics_keys, kept)
 
+    def log_hparams(self, params: dict) -> None:
+        self.hparams.update(params)
+        with atomic_path(os.path.join(self.log_dir, self.NAME_HPARAMS_FILE)) as tmp:
+            save_hparams_to_yaml(tmp, self.hparams)
+
     def _rewrite_with_new_header(self, fieldnames: list[str]) -> None:
         # Lightning rewrites the file in place when a new column appears; a crash then would lose the kept rows,
         # which the resumed run does not log again.
-        with self._fs.open(self.metrics_file_path, "r", newline="") as f:
-            rows = list(csv.DictReader(f))
+        _, rows = read_complete_rows(self.metrics_file_path)
         self._write_atomically(fieldnames, rows)
 
 
@@ -89,6 +120,11 @@ class ResumableCSVLogger(CSVLogger):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.keep_steps_before = 0
+
+    @property
+    def metrics_path(self) -> Path:
+        """``log_dir/metrics.csv``, the file this logger writes (it need not exist yet)."""
+        return Path(self.log_dir) / ExperimentWriter.NAME_METRICS_FILE
 
     @property
     @rank_zero_experiment

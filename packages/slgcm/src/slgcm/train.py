@@ -75,9 +75,38 @@ def _check_checkpoint(path) -> int:
     its ``global_step``."""
     from slgcm.build import load_checkpoint
 
-    if not Path(path).is_file():
+    p = Path(path)
+    if not p.exists():
         raise ConfigError(f"expected ckpt_path to be a checkpoint file, got {str(path)!r} which does not exist")
+    if not p.is_file():
+        raise ConfigError(f"expected ckpt_path to be a checkpoint file, got {str(path)!r} which is a folder")
     return load_checkpoint(path).global_step  # raises CheckpointError for anything else
+
+
+def _check_bounded(trainer_cfg) -> None:
+    """Refuse a run that nothing stops: ``max_steps=-1`` with no ``max_epochs`` or ``max_time`` ran until the disk
+    was full (2 GB of checkpoints in 10 minutes with ``save_top_k=-1``)."""
+    steps, epochs, wall = (trainer_cfg.get(k) for k in ("max_steps", "max_epochs", "max_time"))
+    bounded = ((isinstance(steps, int) and steps >= 0) or (isinstance(epochs, int) and epochs >= 0)
+               or bool(wall))
+    if not bounded:
+        raise ConfigError(f"expected a bound on training, got trainer.max_steps={steps}, trainer.max_epochs={epochs} "
+                          f"and trainer.max_time={wall}; set one of them (e.g. trainer.max_steps=100000 or "
+                          "trainer.max_time=00:02:00:00)")
+
+
+def _resolve_precision(cfg: DictConfig) -> str | None:
+    """Apply :func:`slgcm.precision.resolve_precision` to ``cfg.trainer.precision``; return the fallback note."""
+    from slgcm.precision import resolve_precision
+
+    asked = cfg.trainer.get("precision")
+    precision, warning = resolve_precision(asked, cfg.trainer.get("accelerator"))
+    if warning is None:
+        return None
+    if os.environ.get("LOCAL_RANK", "0") == "0":  # DDP ranks rerun this; one line is enough
+        print(f"slgcm-train: warning: {warning}", file=sys.stderr)
+    cfg.trainer.precision = precision
+    return f"{asked} -> {precision}: no bf16 LSTM kernels on this CPU"
 
 
 def _check_optimiser(module) -> None:
@@ -109,6 +138,7 @@ def train(cfg: DictConfig) -> float | None:
     from hydra.utils import instantiate
 
     from slgcm.build import build_module
+    from slgcm.checkpointing import AtomicCheckpointIO
     from slgcm.loggers import ResumableCSVLogger
     from slgcm.runtime import tune_process
 
@@ -117,11 +147,15 @@ def train(cfg: DictConfig) -> float | None:
     seed = cfg.get("seed")
     if seed is None or isinstance(seed, bool) or not isinstance(seed, int):
         raise ConfigError(f"expected an integer seed, got {seed!r}; set seed=... (0 is fine)")
+    _check_bounded(cfg.trainer)
     resume_step = _check_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else 0
+    precision_note = _resolve_precision(cfg)
     _single_console_log()
     _silence_known_third_party_warnings()
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     run_config = OmegaConf.to_container(cfg, resolve=True)
+    if precision_note:
+        run_config["precision_fallback"] = precision_note
     datamodule = instantiate(cfg.data)
     m = datamodule.manifest
     # Provenance of the data, so that export and eval know the trained sequence length and arena.
@@ -134,22 +168,53 @@ def train(cfg: DictConfig) -> float | None:
     if not loggers:
         # Lightning refuses a learning-rate monitor without a logger; logger=none must still train.
         callbacks = [c for c in callbacks if not isinstance(c, L.pytorch.callbacks.LearningRateMonitor)]
-    for lg in loggers:
-        if isinstance(lg, ResumableCSVLogger):
-            lg.keep_steps_before = resume_step  # a resumed run keeps the rows logged before its checkpoint
-    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    csv_logs = [lg for lg in loggers if isinstance(lg, ResumableCSVLogger)]
+    for lg in csv_logs:
+        lg.keep_steps_before = resume_step  # a resumed run keeps the rows logged before its checkpoint
+    max_steps = cfg.trainer.get("max_steps")
+    if cfg.get("ckpt_path") and isinstance(max_steps, int) and 0 <= max_steps <= resume_step:
+        done = _finished_run(cfg, resume_step, csv_logs)
+        if done is not None:
+            return done[0]
+    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False,
+                          plugins=[AtomicCheckpointIO()])
     for lg in loggers:
         lg.log_hyperparams(run_config)
     torch.set_float32_matmul_precision("high")
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
     ckpt_cb = trainer.checkpoint_callback
-    if ckpt_cb is not None and ckpt_cb.dirpath:
+    trained = trainer.global_step != resume_step or not cfg.get("ckpt_path")
+    if trained and ckpt_cb is not None and ckpt_cb.dirpath:
         # ModelCheckpoint only saves at its own intervals; a run that stops between them must still be resumable.
         trainer.save_checkpoint(Path(ckpt_cb.dirpath) / "last.ckpt")
     if cfg.get("validate_after_fit") and trainer.limit_val_batches:
         trainer.validate(module, datamodule=datamodule, verbose=False)
     metric = trainer.callback_metrics.get(cfg.get("optimized_metric"))
     return None if metric is None else float(metric)
+
+
+def _finished_run(cfg: DictConfig, step: int, csv_logs) -> tuple[float | None] | None:
+    """A rerun of a run that already reached ``trainer.max_steps``: nothing to train, nothing to write.
+
+    Returns ``(metric,)`` (the logged ``optimized_metric`` of its final validation, or None) when there is nothing
+    left to do, or ``None`` when the final validation is still missing from the log (the earlier run was stopped
+    between its last checkpoint and that validation), which the caller then runs.
+    """
+    from slgcm.loggers import logged_row
+
+    row = None
+    if cfg.get("validate_after_fit") and cfg.trainer.get("limit_val_batches"):
+        rows = [logged_row(lg.metrics_path, step, "val/") for lg in csv_logs]
+        if csv_logs and not all(rows):
+            return None
+        row = rows[0] if rows else None
+    print(f"slgcm-train: the run in {cfg.ckpt_path} finished at step {step} (trainer.max_steps="
+          f"{cfg.trainer.max_steps}); nothing to do. Raise trainer.max_steps to train further.", file=sys.stderr)
+    value = (row or {}).get(cfg.get("optimized_metric") or "")
+    try:
+        return (float(value),) if value not in (None, "") else (None,)
+    except ValueError:
+        return (None,)
 
 
 def _task(cfg: DictConfig) -> float | None:
@@ -163,10 +228,17 @@ def _task(cfg: DictConfig) -> float | None:
             # e.g. trainer.accelerator=gpu on a machine without one: the message is the useful part.
             root = exc.__cause__ or exc
             cause = f"could not build the run from the config: {type(root).__name__}: {root}"
+        if cause is None and isinstance(exc, OSError):
+            from slgcm.atomic import FULL, storage_error
+
+            cause = storage_error(exc.filename or ".", exc) if exc.errno in FULL else (
+                f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "))
+            print(f"slgcm-train: error: {cause}", file=sys.stderr)
+            sys.exit(1)
         if cause is None:
             raise
         print(f"slgcm-train: error: {cause}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(getattr(cause, "exit_code", 2))
 
 
 def _one_line(exc: BaseException) -> str:

@@ -1,0 +1,174 @@
+"""Files written whole or not at all: a temporary name in the same folder, fsync, rename, fsync of the folder.
+
+Every file slgcm writes (checkpoints, activation exports, snapshots, evaluation tables and figures, the metrics
+log) goes through :func:`atomic_path`, so a kill or a full disk in the middle of a write leaves the previous file
+of that name intact and never a truncated one under the final name. The temporary name is in the destination
+folder, never in ``$TMPDIR``: a rename is atomic only within one filesystem, and a move across filesystems (a run
+folder on shared scratch, ``/tmp`` local, the usual cluster layout) is a copy that a kill cuts short.
+
+A write that fails for lack of space raises :class:`~slgcm.errors.StorageError` with one line naming the
+filesystem and its free space.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+from slgcm.errors import StorageError
+
+__all__ = ["atomic_path", "temp_name", "sweep_stale_temps", "check_free_space", "storage_error", "mount_point",
+           "fsync_dir"]
+
+#: errno values that mean "the filesystem is full" (space or quota)
+FULL = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+_TMP = ".tmp-"
+
+
+def temp_name(path: str | Path) -> Path:
+    """``DIR/.NAME.tmp-PID``: the temporary sibling of ``path`` for this process."""
+    path = Path(path)
+    return path.with_name(f".{path.name}{_TMP}{os.getpid()}")
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def sweep_stale_temps(path: str | Path) -> list[Path]:
+    """Remove temporaries of ``path`` left by killed processes (``.NAME.tmp-PID`` whose PID is gone).
+
+    A SIGKILL gives a writer no chance to clean up; the next writer of the same name does it. Temporaries of live
+    processes (another writer at work) are left alone. Returns the paths removed.
+    """
+    path = Path(path)
+    removed = []
+    prefix = f".{path.name}{_TMP}"
+    with contextlib.suppress(OSError):
+        for p in path.parent.iterdir():
+            if not p.name.startswith(prefix):
+                continue
+            pid = p.name[len(prefix):]
+            if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+                with contextlib.suppress(OSError):
+                    if p.is_dir():
+                        shutil.rmtree(p)
+                    else:
+                        p.unlink()
+                    removed.append(p)
+    return removed
+
+
+def fsync_dir(folder: str | Path) -> None:
+    """Flush a folder's entries (a rename is durable only once its folder is); a no-op where unsupported."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def fsync_file(path: str | Path) -> None:
+    """Flush a file's data to its disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def mount_point(path: str | Path) -> Path:
+    """The mount point of the filesystem holding ``path`` (or its nearest existing parent)."""
+    p = Path(path).resolve()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    while not os.path.ismount(p) and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _free_bytes(path: str | Path) -> int | None:
+    p = Path(path)
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        st = os.statvfs(p)
+    except (OSError, AttributeError):
+        return None
+    return st.f_bavail * st.f_frsize
+
+
+def storage_error(path: str | Path, exc: OSError | None = None) -> StorageError:
+    """The one-line error for a write to ``path`` that ran out of space (or failed with ``exc``)."""
+    free = _free_bytes(Path(path).parent)
+    where = f"the filesystem at {mount_point(Path(path).parent)}"
+    room = f" ({free / 1e6:.1f} MB free)" if free is not None else ""
+    if exc is None or exc.errno in FULL:
+        return StorageError(f"expected room to write {path}, got no space left on {where}{room}; free space there "
+                            "or write to another disk, then rerun (finished files are kept)")
+    return StorageError(f"expected to write {path}, got {exc.strerror or exc} on {where}; check the folder's "
+                        "permissions and the disk, then rerun")
+
+
+def check_free_space(path: str | Path, n_bytes: float, *, margin: float = 1.05) -> None:
+    """Refuse a write of about ``n_bytes`` into ``path``'s folder when its filesystem has less room.
+
+    HDF5 (through h5py) can crash the process when the disk fills up under it, so large writes check first.
+
+    Raises
+    ------
+    StorageError
+    """
+    free = _free_bytes(Path(path).parent)
+    if free is not None and free < n_bytes * margin:
+        need = f"{n_bytes / 1e6:.1f} MB"
+        raise StorageError(f"expected {need} free to write {path}, got {free / 1e6:.1f} MB on the filesystem at "
+                           f"{mount_point(Path(path).parent)}; free space there or write to another disk")
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success flush it to disk and rename it to ``path``.
+
+    On any exception (KeyboardInterrupt and SystemExit included) the temporary is removed and ``path`` is left as
+    it was. An ``OSError`` from a full disk, in the body or in the flush, becomes a :class:`StorageError`.
+    """
+    path = Path(path)
+    sweep_stale_temps(path)
+    tmp = temp_name(path)
+    try:
+        yield tmp
+        fsync_file(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        _remove(tmp)
+        if exc.errno in FULL:
+            raise storage_error(path, exc) from None
+        raise
+    except BaseException:
+        _remove(tmp)
+        raise
+    fsync_dir(path.parent)
+
+
+def _remove(tmp: Path) -> None:
+    with contextlib.suppress(OSError):
+        if tmp.is_dir():
+            shutil.rmtree(tmp)
+        else:
+            tmp.unlink()
