@@ -55,9 +55,9 @@ def test_generate_info_validate_card(dataset):
         (["--set", "seed=true"], "seed: expected an integer, got True"),
     ],
 )
-def test_bad_input_is_one_line_and_nonzero(tmp_path, args, message):
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
     p = run("generate", "--out", tmp_path / "new", "--backend", "kinematic", *args)
-    assert p.returncode != 0
+    assert p.returncode == 2, p.stderr  # invalid input, whether typer or trajgen found it
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("trajgen: error:") and message in lines[0], p.stderr
     assert "Traceback" not in p.stderr
@@ -68,7 +68,7 @@ def test_an_existing_file_as_out_is_one_line(tmp_path):
     target = tmp_path / "file.txt"
     target.write_text("keep me")
     p = run("generate", "--out", target, "--backend", "kinematic")
-    assert p.returncode == 1 and p.stderr.strip() == f"trajgen: error: --out {target} is a file; expected a folder for the dataset"
+    assert p.returncode == 2 and p.stderr.strip() == f"trajgen: error: --out {target} is a file; expected a folder for the dataset"
     assert target.read_text() == "keep me"
 
 
@@ -79,20 +79,25 @@ def test_corrupted_saved_config_and_manifest_are_one_line(tmp_path, dataset):
     shutil.copytree(dataset, copy)
     (copy / "_shards" / "config.json").write_text("{oops")
     p = run("manifest", copy)
-    assert p.returncode == 1 and len(p.stderr.strip().splitlines()) == 1 and "is corrupted" in p.stderr
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "is corrupted" in p.stderr
     m = json.loads((copy / "manifest.json").read_text())
     del m["coverage"]
     (copy / "manifest.json").write_text(json.dumps(m))
     for cmd in ("info", "validate", "card"):
         p = run(cmd, copy)
-        assert p.returncode == 1 and "lacks the key(s) coverage" in p.stderr and "Traceback" not in p.stderr
+        assert p.returncode == 2 and "lacks the key(s) coverage" in p.stderr and "Traceback" not in p.stderr
+
+
+def _content(folder):
+    """Every file's bytes, but the folder lock's (it records its latest holder, whoever that was)."""
+    return {p: p.read_bytes() for p in folder.rglob("*") if p.is_file() and p.name != ".trajgen.lock"}
 
 
 def test_existing_dataset_is_not_damaged_by_a_conflicting_run(dataset):
-    before = {p: p.read_bytes() for p in dataset.rglob("*") if p.is_file()}
+    before = _content(dataset)
     p = run("generate", "--out", dataset, "--backend", "kinematic", "--shards", 4, "--per-shard", 5, "--seed", 9)
-    assert p.returncode == 1 and "already holds another dataset" in p.stderr
-    assert {p: p.read_bytes() for p in dataset.rglob("*") if p.is_file()} == before
+    assert p.returncode == 2 and "already holds another dataset" in p.stderr
+    assert _content(dataset) == before
 
 
 def test_validate_fails_on_a_corrupted_shard_and_names_it(tmp_path):
@@ -102,7 +107,7 @@ def test_validate_fails_on_a_corrupted_shard_and_names_it(tmp_path):
     bad = out / m["shards"][2]["path"]
     bad.write_bytes(bad.read_bytes()[:-10])
     p = run("validate", out)
-    assert p.returncode == 1
+    assert p.returncode == 1  # bad shards found: validate's own verdict, not invalid input
     assert f"BAD {m['shards'][2]['path']}: sha256 mismatch" in p.stderr
     assert "1 bad shard(s)" in p.stderr
 
@@ -119,10 +124,21 @@ def test_cluster_style_ranges_then_manifest(tmp_path):
 
 def test_missing_dataset_is_a_clear_error(tmp_path):
     p = run("info", tmp_path / "nothing")
-    assert p.returncode == 1 and p.stderr.strip() == (
-        f"trajgen: error: {tmp_path / 'nothing'} has no manifest.json: not a finished trajgen dataset "
+    assert p.returncode == 2 and p.stderr.strip() == (
+        f"trajgen: error: expected a dataset folder, got {tmp_path / 'nothing'} which does not exist"
+    )
+    (tmp_path / "empty").mkdir()
+    p = run("info", tmp_path / "empty")
+    assert p.returncode == 2 and p.stderr.strip() == (
+        f"trajgen: error: {tmp_path / 'empty'} has no manifest.json: not a finished trajgen dataset "
         "(rerun `trajgen generate`)"
     )
+    (tmp_path / "file").write_text("x")
+    for cmd in ("info", "validate", "card", "manifest"):
+        p = run(cmd, tmp_path / "file")
+        assert p.returncode == 2 and p.stderr.strip() == (
+            f"trajgen: error: expected a dataset folder, got {tmp_path / 'file'} which is a file"
+        ), (cmd, p.stderr)
 
 
 def test_help_explains_the_options():
@@ -146,7 +162,7 @@ def test_config_file_and_set_overrides(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     p = run("generate", "--out", tmp_path / "x", "--config", bad)
-    assert p.returncode == 1 and "is not valid JSON" in p.stderr
+    assert p.returncode == 2 and "is not valid JSON" in p.stderr
 
 
 def test_info_prints_the_full_config(dataset):

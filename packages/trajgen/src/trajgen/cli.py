@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
+import signal
 import sys
 import time
 from pathlib import Path
@@ -13,7 +15,14 @@ import typer
 from typer.exceptions import TyperException
 
 from trajgen.config import GenerationConfig, from_dict, replace_path
-from trajgen.errors import ConfigError, TrajgenError
+from trajgen.errors import ConfigError, Interrupted, TrajgenError
+
+_INTERRUPTED = "130 / 143 interrupted by SIGINT / SIGTERM (rerun the same command to resume)"
+
+
+def _exit_status(runtime: str, invalid: str, ok: str = "ok") -> str:
+    """The ``--help`` epilog that documents a command's exit status."""
+    return f"Exit status: 0 {ok}, 1 runtime failure ({runtime}), 2 invalid input ({invalid}), {_INTERRUPTED}."
 
 app = typer.Typer(
     name="trajgen",
@@ -43,10 +52,17 @@ def build_config(
     """The generation config: defaults, then ``--config FILE``, then the explicit options, then ``--set``."""
     data = {}
     if config_file is not None:
+        from trajgen.dataset.checks import describe_path
+
+        path = Path(config_file)
+        if not path.is_file():
+            raise ConfigError(f"--config: expected a JSON file, got {config_file} {describe_path(path)}")
         try:
-            data = json.loads(Path(config_file).read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"--config: file {config_file} does not exist") from None
+            data = json.loads(path.read_bytes().decode("utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"--config: cannot read {config_file} ({exc.strerror or exc})") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"--config: {config_file} is not valid JSON (not UTF-8 text)") from None
         except json.JSONDecodeError as exc:
             raise ConfigError(f"--config: {config_file} is not valid JSON ({exc})") from None
         if not isinstance(data, dict):
@@ -101,7 +117,12 @@ def _stderr_console():
     return Console(stderr=True)
 
 
-@app.command()
+@app.command(
+    epilog=_exit_status(
+        "the folder is locked by another writer, the disk is full, a worker process died, an I/O error",
+        "a bad option or config value, an --out that holds something else, a malformed file in it",
+    )
+)
 def generate(
     out: Annotated[Path, typer.Option("--out", "-o", help="Dataset folder to create (or resume).")],
     format: Annotated[str | None, typer.Option(help="Shard format: parquet or hdf5 [default: parquet].")] = None,
@@ -138,7 +159,6 @@ def generate(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Generate a dataset (or resume one: finished shards whose checksums verify are kept)."""
-    from trajgen.dataset.generate import check_folder, parse_shard_range
     from trajgen.dataset.generate import generate as run
 
     cfg = build_config(
@@ -160,23 +180,34 @@ def generate(
     )
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive integer, got {workers}")
-    parse_shard_range(shard_range, cfg.n_shards)  # fail before any output on a bad range
-    check_folder(cfg, out)
     t0 = time.perf_counter()
-    if quiet:
-        result = run(cfg, out, workers=workers, shard_range=shard_range, name=name)
-    else:
-        with _progress(f"{cfg.env.backend} → {out}") as bar:
-            task = bar.add_task("gen", total=None, rate=0.0)
+    bar = task = None
 
-            def on_progress(done, total):
-                elapsed = time.perf_counter() - t0
-                bar.update(task, completed=done, total=total, rate=done / elapsed if elapsed > 0 else 0.0)
+    def on_progress(done, total):
+        nonlocal bar, task
+        if bar is None:  # started only once the folder is locked and checked: a refusal is one line alone
+            bar = _progress(f"{cfg.env.backend} → {out}")
+            bar.start()
+            task = bar.add_task("gen", total=total, rate=0.0)
+        elapsed = time.perf_counter() - t0
+        bar.update(task, completed=done, total=total, rate=done / elapsed if elapsed > 0 else 0.0)
 
-            result = run(cfg, out, workers=workers, shard_range=shard_range, on_progress=on_progress, name=name)
+    try:
+        result = run(
+            cfg, out, workers=workers, shard_range=shard_range, on_progress=None if quiet else on_progress, name=name
+        )
+    except BaseException:
+        if bar is not None:
+            bar.live.transient = True  # the error line alone, not a half-finished bar above it
+        raise
+    finally:
+        if bar is not None:
+            bar.stop()
     elapsed = time.perf_counter() - t0
     made = result["made"] * cfg.per_shard
     err = _stderr_console()
+    for note in result["notes"]:
+        err.print(f"trajgen: note: {note}", highlight=False, soft_wrap=True)
     err.print(
         f"made {result['made']} shard(s), kept {result['kept']} verified shard(s); "
         f"{made} trajectories in {elapsed:.1f} s ({made / elapsed if elapsed > 0 else 0:.1f}/s)",
@@ -188,19 +219,31 @@ def generate(
         print(out / "manifest.json")
 
 
-@app.command()
+@app.command(
+    epilog=_exit_status(
+        "the folder is locked by another writer (e.g. a shard-range job still running), the disk is full",
+        "not a dataset folder, shards missing or corrupted, a malformed _shards/config.json",
+    )
+)
 def manifest(dataset: Annotated[Path, typer.Argument(help="Dataset folder whose shards are finished.")]) -> None:
     """Write manifest.json and the card from finished shards (after `generate --shard-range` jobs)."""
-    from trajgen.dataset.generate import load_config
+    from trajgen.dataset.folder import load_config
+    from trajgen.dataset.lock import folder_lock, meta_lock
     from trajgen.dataset.manifest import finalize
 
-    finalize(dataset, load_config(dataset))
+    load_config(dataset)  # refuses a path that is not a dataset folder before a lock file is made in it
+    with folder_lock(dataset), meta_lock(dataset):
+        finalize(dataset, load_config(dataset))
     print(dataset / "manifest.json")
 
 
-@app.command()
+@app.command(
+    epilog="Exit status: 0 every shard verified, 1 bad shard(s) found (each named on stderr) or an I/O error, "
+    f"2 invalid input (not a dataset folder, a missing or malformed manifest.json), {_INTERRUPTED}."
+)
 def validate(dataset: Annotated[Path, typer.Argument(help="Dataset folder.")]) -> None:
     """Recompute every shard's sha256 and check its schema; exit 1 and name every bad shard."""
+    from trajgen.dataset.manifest import load_manifest
     from trajgen.dataset.manifest import validate as check
 
     problems = check(dataset)
@@ -209,11 +252,10 @@ def validate(dataset: Annotated[Path, typer.Argument(help="Dataset folder.")]) -
             print(f"BAD {p}", file=sys.stderr)
         print(f"trajgen: error: {len(problems)} bad shard(s) in {dataset}", file=sys.stderr)
         raise typer.Exit(1)
-    m = json.loads((dataset / "manifest.json").read_text())
-    print(f"OK {len(m['shards'])} shards verified in {dataset}")
+    print(f"OK {len(load_manifest(dataset)['shards'])} shards verified in {dataset}")
 
 
-@app.command()
+@app.command(epilog=_exit_status("an I/O error", "not a dataset folder, a missing or malformed manifest.json"))
 def info(
     dataset: Annotated[Path, typer.Argument(help="Dataset folder.")],
     config: Annotated[bool, typer.Option("--config", help="Print the full generation config as JSON instead.")] = False,
@@ -254,40 +296,77 @@ def info(
     print("\n".join(lines))
 
 
-@app.command()
+@app.command(
+    epilog=_exit_status(
+        "the folder is locked by another writer, the disk is full", "not a dataset folder, a malformed manifest.json"
+    )
+)
 def card(dataset: Annotated[Path, typer.Argument(help="Dataset folder.")]) -> None:
     """(Re)write the dataset card DIR/README.md from the manifest."""
     from trajgen.dataset.card import write_card
+    from trajgen.dataset.lock import folder_lock, meta_lock
     from trajgen.dataset.manifest import load_manifest
 
-    print(write_card(dataset, load_manifest(dataset)))
+    load_manifest(dataset)  # refuses a path that is not a dataset folder before locking it
+    with folder_lock(dataset), meta_lock(dataset):
+        print(write_card(dataset, load_manifest(dataset)))
 
 
-@app.command("config")
+@app.command("config", epilog="Exit status: 0 ok.")
 def show_config() -> None:
     """Print the default generation config as JSON (a starting point for --config FILE)."""
     print(json.dumps(GenerationConfig().to_dict(), indent=2))
 
 
+def _raise_interrupted(signum, frame):
+    raise Interrupted(signum)
+
+
+def _os_error_line(exc: OSError) -> tuple[str, int]:
+    """One line and an exit status for an OSError no trajgen code turned into its own error."""
+    name = exc.filename or ""
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        from trajgen.dataset.atomic import no_space
+
+        return str(no_space(Path(name or "."), exc)), 1
+    if isinstance(exc, IsADirectoryError):
+        return f"expected a file, got {name} which is a folder", 2
+    if isinstance(exc, NotADirectoryError):
+        return f"expected a folder, got {name}, a path through a file", 2
+    if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return f"cannot write {name}: {exc.strerror}; choose another --out or make it writable", 1
+    return f"{exc.strerror or exc}: {name}".rstrip(": "), 1
+
+
 def main() -> None:
-    """Console-script entry point: errors become one line on stderr and a non-zero exit code."""
+    """Console-script entry point: errors become one line on stderr and the exit status of their kind.
+
+    0 ok, 1 runtime failure (:class:`~trajgen.errors.RuntimeFailure`, an I/O error), 2 invalid input (a usage
+    error, :class:`~trajgen.errors.InputError`), 128 + N after signal N (SIGINT 130, SIGTERM 143).
+    """
+    # SIGTERM as an exception, like SIGINT: every finally on the way (temporary files, worker processes) runs
+    signal.signal(signal.SIGTERM, _raise_interrupted)
+    signal.signal(signal.SIGINT, _raise_interrupted)
     try:
         rc = app(standalone_mode=False)  # returns the code of a typer.Exit raised by a command
         sys.exit(rc if isinstance(rc, int) else 0)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
-    except TyperException as exc:  # usage errors: unknown option, bad value, missing argument
+    except TyperException as exc:  # usage errors: unknown option, bad value, missing argument (exit 2)
         print(f"trajgen: error: {exc.format_message()}", file=sys.stderr)
         sys.exit(exc.exit_code)
-    except typer.Abort:
-        print("trajgen: interrupted", file=sys.stderr)
-        sys.exit(130)
-    except TrajgenError as exc:
-        print(f"trajgen: error: {exc}", file=sys.stderr)
-        sys.exit(1)
-    except OSError as exc:  # unwritable folder, full disk, a file where a folder should be
-        print(f"trajgen: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
-        sys.exit(1)
-    except KeyboardInterrupt:
+    except (typer.Abort, KeyboardInterrupt):
         print("trajgen: interrupted; rerun the same command to resume", file=sys.stderr)
         sys.exit(130)
+    except Interrupted as exc:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second signal must not interrupt the exit
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print("trajgen: interrupted; rerun the same command to resume", file=sys.stderr)
+        sys.exit(exc.exit_code)
+    except TrajgenError as exc:
+        print(f"trajgen: error: {exc}", file=sys.stderr)
+        sys.exit(exc.exit_code)
+    except OSError as exc:  # unwritable folder, I/O error
+        line, code = _os_error_line(exc)
+        print(f"trajgen: error: {line}", file=sys.stderr)
+        sys.exit(code)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
+
+from trajgen.dataset.atomic import write_text
 
 
 def card_text(manifest: dict) -> str:
@@ -98,8 +99,6 @@ Check them with `trajgen validate DIR`. To regenerate the same bytes (same machi
 def write_card(out: Path, manifest: dict) -> Path:
     """Write ``out/README.md`` atomically and return its path."""
     path = Path(out) / "README.md"
-    tmp = path.with_name(f".README.md.tmp-{os.getpid()}")
-    tmp.write_text(card_text(manifest))
-    os.replace(tmp, path)
+    write_text(path, card_text(manifest))
     return path
 

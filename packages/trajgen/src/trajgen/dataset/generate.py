@@ -1,58 +1,57 @@
-"""Generate a dataset: plan the shards, make each from its own seed, in parallel processes, resumably."""
+"""Generate a dataset: plan the shards, make each from its own seed, in parallel processes, resumably.
+
+Writers of one folder are kept apart by the locks of :mod:`trajgen.dataset.lock`: a whole-dataset run holds the
+folder lock exclusively, a ``--shard-range`` job holds it shared (so that the jobs of a cluster array run side
+by side), and every job holds each shard's own lock while making it and the brief meta lock while checking the
+folder, saving the config and writing the manifest.
+"""
 
 from __future__ import annotations
 
-import json
-import multiprocessing as mp
-import os
-import queue
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from trajgen.config import GenerationConfig, from_dict
+from trajgen.config import GenerationConfig
+from trajgen.dataset.atomic import remove_stale_temps, write_json
+from trajgen.dataset.folder import check_folder, load_config, read_receipt, save_config, verified_receipt
+from trajgen.dataset.lock import describe_holders, file_lock, folder_lock, is_locked, meta_lock, read_holders
+from trajgen.dataset.plan import (
+    CONFIG_FILE,
+    RECEIPTS,
+    ShardSpec,
+    parse_shard_range,
+    plan_shards,
+    receipt_path,
+    shard_lock_path,
+    shard_seed,
+)
 from trajgen.dataset.schema import SCHEMA_VERSION
-from trajgen.dataset.shards import sha256_of, shard_name, write_shard
+from trajgen.dataset.shards import write_shard
+from trajgen.dataset.workers import run_parallel
 from trajgen.errors import ConfigError, DatasetError
 from trajgen.recorder import draw_episodes, make_backend, record
 
-RECEIPTS = "_shards"
 KINEMATIC_BATCH = 4096  # trajectories stepped together by the kinematic backend: cache-sized, bounds memory
 
-
-@dataclass(frozen=True)
-class ShardSpec:
-    """Where one shard goes and which seed makes it."""
-
-    global_index: int
-    split: str
-    index: int
-    count: int
-    path: str  # relative to the dataset folder
-
-    @property
-    def name(self) -> str:
-        return Path(self.path).name
-
-
-def plan_shards(cfg: GenerationConfig) -> list[ShardSpec]:
-    """All shards of ``cfg``: the first ``n_train_shards`` global indices are ``train``, the rest ``eval``."""
-    n_train = cfg.n_train_shards
-    counts = {"train": n_train, "eval": cfg.n_shards - n_train}
-    specs = []
-    for g in range(cfg.n_shards):
-        split, index = ("train", g) if g < n_train else ("eval", g - n_train)
-        name = shard_name(split, index, counts[split], cfg.format)
-        specs.append(ShardSpec(g, split, index, counts[split], f"{split}/{name}"))
-    return specs
-
-
-def shard_seed(seed: int, global_index: int) -> np.random.SeedSequence:
-    """The seed sequence of shard ``global_index``; independent of the number of shards and the split."""
-    return np.random.SeedSequence(entropy=seed, spawn_key=(global_index,))
+__all__ = [
+    "CONFIG_FILE",
+    "RECEIPTS",
+    "ShardSpec",
+    "check_folder",
+    "generate",
+    "generate_shard",
+    "load_config",
+    "make_shard_arrays",
+    "parse_shard_range",
+    "plan_shards",
+    "read_receipt",
+    "receipt_path",
+    "save_config",
+    "shard_seed",
+    "verified_receipt",
+]
 
 
 _WORKER_BACKEND: dict = {}  # one physics world per process, reused across its shards
@@ -92,156 +91,87 @@ def make_shard_arrays(cfg: GenerationConfig, spec: ShardSpec, progress: Callable
     return {"traj_id": np.arange(first, first + cfg.per_shard, dtype=np.int64), **arrays}
 
 
-def _write_json_atomic(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, path)
+def generate_shard(cfg: GenerationConfig, spec: ShardSpec, out: Path, progress=None) -> dict | None:
+    """Make, write and receipt one shard under its lock; return the receipt, or None if another process holds
+    the shard's lock (it is making that shard)."""
+    out = Path(out)
+    with file_lock(shard_lock_path(out, spec), wait=False) as held:
+        if held is False:
+            return None
+        for path in (out / spec.path, receipt_path(out, spec)):  # only we write this shard now: leftovers are stale
+            remove_stale_temps(path)
+        arrays = make_shard_arrays(cfg, spec, progress)
+        seed = shard_seed(cfg.seed, spec.global_index)
+        meta = {
+            "schema_version": SCHEMA_VERSION,
+            "split": spec.split,
+            "shard_index": spec.global_index,
+            "seed": f"{cfg.seed}/{spec.global_index}",
+        }
+        digest, size = write_shard(out / spec.path, arrays, cfg.format, meta)
+        receipt = {
+            "split": spec.split,
+            "index": spec.index,
+            "global_index": spec.global_index,
+            "path": spec.path,
+            "n_trajectories": cfg.per_shard,
+            "seed": {"entropy": seed.entropy, "spawn_key": list(seed.spawn_key)},
+            "sha256": digest,
+            "bytes": size,
+            "traj_id_first": int(arrays["traj_id"][0]),
+            "traj_id_last": int(arrays["traj_id"][-1]),
+            "config_hash": cfg.content_hash(),
+        }
+        write_json(receipt_path(out, spec), receipt)
+        return receipt
 
 
-def receipt_path(out: Path, spec: ShardSpec) -> Path:
-    return out / RECEIPTS / (spec.name + ".json")
+def _shard_task(cfg: GenerationConfig, spec: ShardSpec, out: str, progress=None) -> dict | None:
+    return generate_shard(cfg, spec, Path(out), progress=progress)
 
 
-def generate_shard(cfg: GenerationConfig, spec: ShardSpec, out: Path, progress=None) -> dict:
-    """Make, write and receipt one shard; return the receipt."""
-    arrays = make_shard_arrays(cfg, spec, progress)
-    seed = shard_seed(cfg.seed, spec.global_index)
-    meta = {
-        "schema_version": SCHEMA_VERSION,
-        "split": spec.split,
-        "shard_index": spec.global_index,
-        "seed": f"{cfg.seed}/{spec.global_index}",
-    }
-    digest, size = write_shard(out / spec.path, arrays, cfg.format, meta)
-    receipt = {
-        "split": spec.split,
-        "index": spec.index,
-        "global_index": spec.global_index,
-        "path": spec.path,
-        "n_trajectories": cfg.per_shard,
-        "seed": {"entropy": seed.entropy, "spawn_key": list(seed.spawn_key)},
-        "sha256": digest,
-        "bytes": size,
-        "traj_id_first": int(arrays["traj_id"][0]),
-        "traj_id_last": int(arrays["traj_id"][-1]),
-        "config_hash": cfg.content_hash(),
-    }
-    _write_json_atomic(receipt_path(out, spec), receipt)
-    return receipt
+def _manifest_is_current(out: Path, cfg: GenerationConfig, receipts: list[dict], name: str | None) -> dict | None:
+    """The manifest in ``out`` if it already describes exactly these shards with this config, else None."""
+    from trajgen.dataset.manifest import load_manifest
 
-
-def verified_receipt(cfg: GenerationConfig, spec: ShardSpec, out: Path, *, check_hash: bool = True) -> dict | None:
-    """The receipt of a finished shard whose file matches it, or None if the shard must be (re)made."""
-    rp = receipt_path(out, spec)
-    if not rp.exists() or not (out / spec.path).exists():
+    try:
+        m = load_manifest(out)
+    except DatasetError:
         return None
+    same = (
+        m["config"] == cfg.to_dict()
+        and m["dataset_version"] == cfg.dataset_version
+        and (name is None or m["name"] == name)
+        and [(s["path"], s["sha256"]) for s in m["shards"]] == [(r["path"], r["sha256"]) for r in receipts]
+    )
+    return m if same else None
+
+
+def _finish(out: Path, cfg: GenerationConfig, verified: dict, name: str | None, ranged: bool, notes: list) -> dict | None:
+    """Write the card and manifest if every shard is finished and they are not current already."""
+    from trajgen.dataset.card import write_card
+    from trajgen.dataset.manifest import finalize
+
+    receipts = []
+    for s in plan_shards(cfg):
+        r = verified.get(s.path)
+        if r is None and not is_locked(shard_lock_path(out, s)):
+            r = verified_receipt(cfg, s, out, check_hash=False)
+        if r is None:
+            return None
+        receipts.append(r)
+    current = _manifest_is_current(out, cfg, receipts, name)
+    if current is not None:
+        if not (out / "README.md").is_file():
+            write_card(out, current)
+        return current
     try:
-        receipt = json.loads(rp.read_text())
-    except json.JSONDecodeError:
+        return finalize(out, cfg, name=name, verified=verified)
+    except DatasetError as exc:
+        if not ranged:
+            raise
+        notes.append(str(exc))  # another job's shard: this job's own work is done
         return None
-    if receipt.get("config_hash") != cfg.content_hash():
-        raise DatasetError(
-            f"{out} holds shards of another dataset (config hash differs in {rp.name}); "
-            "choose another --out or delete that folder"
-        )
-    if check_hash and sha256_of(out / spec.path) != receipt.get("sha256"):
-        return None
-    return receipt
-
-
-CONFIG_FILE = f"{RECEIPTS}/config.json"  # the generation config, saved before the first shard
-_TOP_LEVEL = {"manifest.json", "README.md", RECEIPTS, "train", "eval"}
-
-
-def _read_json(path: Path, what: str):
-    try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise DatasetError(f"{path} ({what}) is corrupted; delete the dataset folder and generate it again") from None
-
-
-def check_folder(cfg: GenerationConfig, out: Path) -> None:
-    """Refuse an output folder that holds anything but (part of) this very dataset.
-
-    Checked: the manifest's and the saved config's hashes, every shard receipt's hash, and that the split
-    folders hold only shard files this config plans (hidden temporary files of killed writers are ignored).
-    """
-    if out.exists() and not out.is_dir():
-        raise DatasetError(f"--out {out} is a file; expected a folder for the dataset")
-    if not out.exists():
-        return
-    want = cfg.content_hash()
-    other = f"{out} already holds another dataset"
-    fix = "choose another --out or delete that folder"
-    if (out / "manifest.json").exists():
-        old = _read_json(out / "manifest.json", "the manifest")
-        if old.get("config_hash") != want:
-            raise DatasetError(f"{other} ({old.get('name', '?')}, made with a different config); {fix}")
-    if (out / CONFIG_FILE).exists():
-        saved = _read_json(out / CONFIG_FILE, "the saved generation config")
-        try:
-            same = from_dict(GenerationConfig, saved).content_hash() == want
-        except ConfigError:
-            same = False
-        if not same:
-            raise DatasetError(f"{other} (its {CONFIG_FILE} differs from these options); {fix}")
-    strangers = sorted(p.name for p in out.iterdir() if p.name not in _TOP_LEVEL and not p.name.startswith("."))
-    if strangers:
-        raise DatasetError(f"{out} is not empty and is not a trajgen dataset (it holds {strangers[0]}); {fix}")
-    if (out / RECEIPTS).is_dir():
-        for receipt in sorted((out / RECEIPTS).glob("*.json")):
-            if receipt.name != "config.json" and _read_json(receipt, "a shard receipt").get("config_hash") != want:
-                raise DatasetError(f"{other} (shard receipt {receipt.name} has a different config); {fix}")
-    planned = {spec.path for spec in plan_shards(cfg)}
-    for split in ("train", "eval"):
-        if (out / split).is_dir():
-            for f in sorted((out / split).iterdir()):
-                if not f.name.startswith(".") and f"{split}/{f.name}" not in planned:
-                    raise DatasetError(f"{other} (shard {split}/{f.name} is not one this config makes); {fix}")
-
-
-def save_config(cfg: GenerationConfig, out: Path) -> None:
-    """Write ``_shards/config.json`` (what ``trajgen manifest`` reads after cluster jobs)."""
-    _write_json_atomic(out / CONFIG_FILE, cfg.to_dict())
-
-
-def load_config(out: Path) -> GenerationConfig:
-    path = Path(out) / CONFIG_FILE
-    if not path.exists():
-        raise DatasetError(f"{out} has no {CONFIG_FILE}: run `trajgen generate --out {out}` first")
-    try:
-        return from_dict(GenerationConfig, _read_json(path, "the saved generation config"))
-    except ConfigError as exc:
-        raise DatasetError(f"{path} is not a valid generation config ({exc})") from None
-
-
-def parse_shard_range(text: str | None, n_shards: int) -> range:
-    """``"A:B"`` → range(A, B) of global shard indices (B exclusive); None → all shards."""
-    if text is None:
-        return range(n_shards)
-    try:
-        a, b = (int(x) if x else None for x in text.split(":"))
-    except ValueError:
-        raise DatasetError(f"--shard-range: expected A:B with integers, got {text!r}") from None
-    a = 0 if a is None else a
-    b = n_shards if b is None else b
-    if not 0 <= a < b <= n_shards:
-        raise DatasetError(f"--shard-range: expected 0 <= A < B <= {n_shards}, got {text!r}")
-    return range(a, b)
-
-
-def _drain(q) -> int:
-    total = 0
-    while True:
-        try:
-            total += q.get_nowait()
-        except queue.Empty:
-            return total
-
-
-def _worker(cfg: GenerationConfig, spec: ShardSpec, out: str, q) -> dict:
-    return generate_shard(cfg, spec, Path(out), progress=(lambda k: q.put(k)) if q is not None else None)
 
 
 def generate(
@@ -261,63 +191,77 @@ def generate(
     workers : int
         Processes (one pybullet client each). Shards are the unit of work.
     shard_range : str, optional
-        ``"A:B"``: only global shards A … B−1 (for cluster array jobs); the manifest is then written only if every
-        shard of the dataset is finished.
+        ``"A:B"``: only global shards A … B−1 (for cluster array jobs, which may run at the same time into one
+        folder); the manifest is then written only if every shard of the dataset is finished.
     on_progress : callable, optional
-        ``on_progress(done, total)`` in trajectories, called from this process.
+        ``on_progress(done, total)`` in trajectories, called from this process; first called once the folder
+        has been checked, before the first shard.
 
     Returns
     -------
-    dict with ``made`` and ``kept`` shard counts, and ``manifest`` (the manifest dict, or None if incomplete).
+    dict with ``made``, ``kept`` and ``left`` (being made by another process) shard counts, ``manifest`` (the
+    manifest dict, or None if incomplete) and ``notes`` (what was found and repaired, for the user).
+
+    Raises
+    ------
+    LockHeldError
+        Another process writes to ``out`` in a conflicting way (a whole-dataset run, or ``trajgen manifest``).
+    NoSpaceError, WorkerError, Interrupted
+        The run stopped; finished shards are kept and a rerun resumes.
     """
     out = Path(out)
     if workers < 1:
-        raise DatasetError(f"--workers: expected a positive integer, got {workers}")
-    check_folder(cfg, out)
+        raise ConfigError(f"--workers: expected a positive integer, got {workers}")
     wanted = parse_shard_range(shard_range, cfg.n_shards)
-    specs = [s for s in plan_shards(cfg) if s.global_index in wanted]
-    # receipts whose file this call has hashed (the kept ones) or written (the new ones): finalize trusts them
-    verified = {s.path: r for s in specs if (r := verified_receipt(cfg, s, out)) is not None}
-    todo = [s for s in specs if s.path not in verified]
-    total = len(todo) * cfg.per_shard
-    done = 0
-    if on_progress:
-        on_progress(0, total)
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"--out {out} is a file; expected a folder for the dataset")
     out.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, out)
-    if workers == 1 or len(todo) <= 1:
-        for spec in todo:
+    ranged = shard_range is not None
+    with folder_lock(out, shared=ranged):
+        with meta_lock(out):
+            notes = check_folder(cfg, out)
+            save_config(cfg, out)
+        specs = [s for s in plan_shards(cfg) if s.global_index in wanted]
+        # receipts whose file this call has hashed (the kept ones) or written (the new ones): finalize trusts them
+        verified = {s.path: r for s in specs if (r := verified_receipt(cfg, s, out)) is not None}
+        todo = [s for s in specs if s.path not in verified]
+        total, done, left = len(todo) * cfg.per_shard, 0, []
+        if on_progress:
+            on_progress(0, total)
 
-            def tick(k):
-                nonlocal done
-                done += k
-                if on_progress:
-                    on_progress(done, total)
+        def take(spec: ShardSpec, receipt: dict | None) -> None:
+            if receipt is None:
+                left.append(spec)
+            else:
+                verified[spec.path] = receipt
 
-            verified[spec.path] = generate_shard(cfg, spec, out, progress=tick)
-    elif todo:
-        ctx = mp.get_context("spawn")  # fresh interpreters: pybullet clients must not be forked
-        with ctx.Manager() as manager, ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
-            q = manager.Queue()
-            pending = {pool.submit(_worker, cfg, spec, str(out), q) for spec in todo}
-            while pending:
-                finished, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    if f.exception() is not None:  # stop the queued shards, then report this one's error
-                        for p in pending:
-                            p.cancel()
-                        raise f.exception()
-                    verified[f.result()["path"]] = f.result()
-                done += _drain(q)  # manager-queue puts are synchronous, so a finished shard's ticks are all in
-                if on_progress:
-                    on_progress(done, total)
-    if on_progress:
-        on_progress(total, total)
-    manifest = None
-    if finalize_when_done:
-        from trajgen.dataset.manifest import finalize
+        if workers == 1 or len(todo) <= 1:
+            for spec in todo:
 
-        others = [s for s in plan_shards(cfg) if s.path not in verified]
-        if all(verified_receipt(cfg, s, out, check_hash=False) for s in others):
-            manifest = finalize(out, cfg, name=name, verified=verified)
-    return {"made": len(todo), "kept": len(specs) - len(todo), "manifest": manifest}
+                def tick(k):
+                    nonlocal done
+                    done += k
+                    if on_progress:
+                        on_progress(done, total)
+
+                take(spec, generate_shard(cfg, spec, out, progress=tick))
+        elif todo:
+            run_parallel(
+                _shard_task,
+                [(cfg, s, str(out)) for s in todo],
+                workers=workers,
+                folders=[out / "train", out / "eval", out / RECEIPTS],
+                on_result=lambda task, receipt: take(task[1], receipt),
+                on_progress=(lambda d: on_progress(min(d, total), total)) if on_progress else None,
+            )
+        if on_progress:
+            on_progress(total, total)
+        if left:
+            holders = describe_holders(read_holders(shard_lock_path(out, left[0])))
+            notes.append(f"{len(left)} shard(s) were being made by another process ({holders}), e.g. {left[0].path}")
+        manifest = None
+        if finalize_when_done:
+            with meta_lock(out):
+                manifest = _finish(out, cfg, verified, name, ranged, notes)
+    return {"made": len(todo) - len(left), "kept": len(specs) - len(todo), "left": len(left), "manifest": manifest,
+            "notes": notes}  # fmt: skip

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import platform
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -11,12 +10,15 @@ from pathlib import Path
 import numpy as np
 
 from trajgen.config import GenerationConfig, from_dict
-from trajgen.dataset.generate import _write_json_atomic, plan_shards, verified_receipt
+from trajgen.dataset.atomic import write_json
+from trajgen.dataset.checks import MANIFEST, check_manifest_values, describe_path, read_json
+from trajgen.dataset.folder import verified_receipt
+from trajgen.dataset.plan import plan_shards
 from trajgen.dataset.schema import SCHEMA_VERSION, concrete_shape, field_specs
 from trajgen.dataset.shards import read_shard, sha256_of
 from trajgen.errors import ConfigError, DatasetError
 
-REQUIRED_KEYS = ("name", "config", "dt", "T", "format", "backend", "arena", "fields", "splits", "shards", "coverage")
+REQUIRED_KEYS = tuple(MANIFEST)
 NEAR_WALL_M = 0.5  # the band along the walls whose share of samples the coverage reports (m)
 
 
@@ -82,7 +84,8 @@ def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verif
     """Verify every shard, then write the dataset card and, last, ``manifest.json``.
 
     ``verified`` maps shard paths to receipts whose files the caller has just hashed or written; those are not
-    hashed a second time.
+    hashed a second time. The caller holds the folder's locks (:mod:`trajgen.dataset.lock`): ``generate`` and
+    ``trajgen manifest`` do.
     """
     from trajgen.dataset.card import write_card
 
@@ -123,25 +126,43 @@ def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verif
         "coverage": dataset_coverage(out, cfg, receipts),
     }
     write_card(out, manifest)
-    _write_json_atomic(out / "manifest.json", manifest)
+    write_json(out / "manifest.json", manifest)
     return manifest
 
 
 def load_manifest(out: Path) -> dict:
-    """Read and check ``DIR/manifest.json``."""
-    path = Path(out) / "manifest.json"
+    """Read and check ``DIR/manifest.json``: every key readers use, with its type; ``config`` made complete.
+
+    Raises
+    ------
+    DatasetError
+        One line naming the file, the first bad key, what was expected and what was found, and the fix.
+    """
+    out = Path(out)
+    path = out / "manifest.json"
+    if not out.is_dir():
+        raise DatasetError(f"expected a dataset folder, got {out} {describe_path(out)}")
     if not path.exists():
         raise DatasetError(f"{out} has no manifest.json: not a finished trajgen dataset (rerun `trajgen generate`)")
+    fix = f"rebuild it with `trajgen manifest {out}`"
     try:
-        m = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path} is not valid JSON ({exc})") from None
-    if not isinstance(m, dict) or m.get("schema_version") != SCHEMA_VERSION:
-        got = m.get("schema_version") if isinstance(m, dict) else m
-        raise DatasetError(f"{path}: expected schema_version {SCHEMA_VERSION}, got {got!r}")
+        m = read_json(path, "the manifest")
+    except DatasetError as exc:
+        raise DatasetError(f"{exc}; {fix}") from None
+    if not isinstance(m, dict):
+        raise DatasetError(f"{path}: expected a JSON object, got {type(m).__name__}; {fix}")
+    if m.get("schema_version") != SCHEMA_VERSION:
+        raise DatasetError(f"{path}: expected schema_version {SCHEMA_VERSION}, got {m.get('schema_version')!r}")
     missing = [k for k in REQUIRED_KEYS if k not in m]
     if missing:
         raise DatasetError(f"{path} lacks the key(s) {', '.join(missing)}; regenerate it with `trajgen manifest {out}`")
+    try:
+        check_manifest_values(m)
+        m["config"] = from_dict(GenerationConfig, m["config"]).to_dict()
+    except ConfigError as exc:
+        raise DatasetError(f"{path} is malformed (config: {exc}); {fix}") from None
+    except ValueError as exc:
+        raise DatasetError(f"{path} is malformed ({exc}); {fix}") from None
     return m
 
 
@@ -160,8 +181,8 @@ def validate(out: Path) -> list[str]:
     specs = m["fields"]
     for s in m["shards"]:
         path = out / s["path"]
-        if not path.exists():
-            problems.append(f"{s['path']}: missing")
+        if not path.is_file():
+            problems.append(f"{s['path']}: missing" if not path.exists() else f"{s['path']}: expected a file, got a folder")
             continue
         if sha256_of(path) != s["sha256"]:
             problems.append(f"{s['path']}: sha256 mismatch (file changed or corrupted)")
@@ -181,7 +202,7 @@ def validate(out: Path) -> list[str]:
                     f"got {arrays[name].dtype}{list(arrays[name].shape)}"
                 )
         ids = arrays.get("traj_id")
-        if ids is not None and (ids[0] != s["traj_id_first"] or ids[-1] != s["traj_id_last"]):
+        if ids is not None and len(ids) and (ids[0] != s["traj_id_first"] or ids[-1] != s["traj_id_last"]):
             problems.append(f"{s['path']}: traj_id range differs from the manifest")
         bad = [k for k, a in arrays.items() if a.dtype.kind == "f" and not np.isfinite(a).all()]
         if bad:
