@@ -60,9 +60,11 @@ def test_checksum_verification_detects_a_corrupt_shard(make_dataset):
     path.write_bytes(bytes(data))
     with pytest.raises(DatasetError, match="expected sha256"):
         verify_checksums(m)
-    dm = TrajectoryDataModule(str(root), verify=True)
-    with pytest.raises(DatasetError, match="corrupt"):
-        dm.setup("fit")
+    # verified by default as each shard is loaded: the eval split fails, the train split still loads
+    dm = TrajectoryDataModule(str(root), mode="memory")
+    assert len(dm.load_split("train")["ego_vel"]) == m.n_trajectories("train")
+    with pytest.raises(DatasetError, match=r"for shard eval/eval-00000-of-\d+\.h5, got .*trajgen validate"):
+        dm.load_split("eval")
 
 
 def test_memory_loader_each_trajectory_once_per_epoch_and_reshuffled(dataset_parquet):

@@ -142,8 +142,6 @@ def test_cli_export_and_eval(trained, dataset_h5, tmp_path):
     (["{ckpt}", "--data", "{tmp}/nodata"], "expected a dataset directory"),
     (["{ckpt}", "--data", "{data}", "--out", "{tmp}/acts.txt"], "expected an output ending in"),
     (["{ckpt}", "--data", "{data}", "--split", "test"], "expected split 'test'"),
-    # an unwritable location (creating files under /proc fails even for root) used to end in an h5py traceback
-    (["{ckpt}", "--data", "{data}", "--out", "/proc/acts.h5"], "expected a writable location"),
     (["{ckpt}", "--data", "{data}", "--target-null", "{tmp}/n.h5", "--null-seed", "-1"], "--null-seed"),
 ])
 def test_cli_bad_input_one_line(trained, dataset_parquet, tmp_path, args, msg):
@@ -152,6 +150,17 @@ def test_cli_bad_input_one_line(trained, dataset_parquet, tmp_path, args, msg):
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     assert p.stderr.strip().count("\n") == 0 and msg in p.stderr
+
+
+def test_cli_unwritable_location_is_a_runtime_failure(trained, dataset_parquet, tmp_path):
+    """Creating files under /proc fails even for root: it used to end in an h5py traceback; now one line, status 1
+    (the input is fine; the place is not), and for HDF5 the free-space check speaks before h5py is involved."""
+    for out, msg in (("/proc/acts.h5", "MB free to write /proc/acts.h5, got 0.0 MB on the filesystem at /proc"),
+                     ("/proc/acts.parquet", "expected a writable location for /proc/acts.parquet")):
+        p = subprocess.run([str(BIN / "slgcm-export"), str(trained), "--data", str(dataset_parquet), "--out", out],
+                           capture_output=True, text=True, cwd=tmp_path)
+        assert p.returncode == 1 and "Traceback" not in p.stderr
+        assert p.stderr.strip().count("\n") == 0 and msg in p.stderr, p.stderr
 
 
 def test_not_a_checkpoint(tmp_path):
@@ -169,16 +178,18 @@ def test_loaded_network_reproduces_the_manifest_arena(trained, dataset_parquet):
 
 @pytest.mark.parametrize("fmt", ["parquet", "h5"])
 def test_cli_damaged_shard_one_line(trained, make_dataset, tmp_path, fmt):
-    """A shard that is not Parquet/HDF5 (e.g. truncated by a copy) is bad input, not a pyarrow/h5py traceback."""
+    """A shard that is not Parquet/HDF5 (e.g. truncated by a copy) is bad input, not a pyarrow/h5py traceback: its
+    checksum says so first, and with --no-verify the reader does."""
     root = make_dataset("damaged", fmt=fmt)
     shard = read_manifest(root).split_shards("eval")[0].path
     shard.write_bytes(b"not a shard" * 100)
     for prog, extra in (("slgcm-export", ["--out", str(tmp_path / "a.h5")]), ("slgcm-eval", ["--out", str(tmp_path)])):
-        p = subprocess.run([str(BIN / prog), str(trained), "--data", str(root), *extra], capture_output=True,
-                           text=True, cwd=tmp_path)
-        assert p.returncode == 2, p.stderr
-        assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0, p.stderr
-        assert "expected a readable shard" in p.stderr and shard.name in p.stderr
+        for verify, msg in (([], "expected sha256"), (["--no-verify"], "expected a readable shard")):
+            p = subprocess.run([str(BIN / prog), str(trained), "--data", str(root), *extra, *verify],
+                               capture_output=True, text=True, cwd=tmp_path)
+            assert p.returncode == 2, p.stderr
+            assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0, p.stderr
+            assert msg in p.stderr and shard.name in p.stderr
 
 
 @pytest.mark.parametrize("kw,msg", [(dict(dt=0.05), "training step dt"), (dict(side=3.0), "training arena")])

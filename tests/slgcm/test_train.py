@@ -75,15 +75,20 @@ def test_two_point_multirun_sweep(dataset_parquet, tmp_path):
     assert a[0] == b[0] and a[9] != b[9]
 
 
-@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "bad_seed", "bad_lr", "not_a_checkpoint",
-                                  "unknown_key", "unknown_preset", "bad_syntax"])
+@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "damaged_shard_unverified", "bad_seed",
+                                  "bad_lr", "not_a_checkpoint", "checkpoint_folder", "unbounded", "unknown_key",
+                                  "unknown_preset", "bad_syntax"])
 def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset, tmp_path, case):
     if case == "no_gpu" and torch.cuda.is_available():
         pytest.skip("a GPU is present")
     damaged = make_dataset("damaged")
     (damaged / "train" / "train-00001-of-00002.parquet").write_bytes(b"junk" * 64)
     args, msg = {
-        "damaged_shard": ([f"data.root={damaged}"], "expected a readable shard"),
+        "damaged_shard": ([f"data.root={damaged}"], "for shard train/train-00001-of-00002.parquet, got "),
+        "damaged_shard_unverified": ([f"data.root={damaged}", "data.verify=false"], "expected a readable shard"),
+        "checkpoint_folder": ([f"data.root={dataset_parquet}", f"ckpt_path={tmp_path}"], "which is a folder"),
+        # trainer.max_steps=-1 alone ran until the disk was full
+        "unbounded": ([f"data.root={dataset_parquet}", "trainer.max_steps=-1"], "expected a bound on training"),
         # these three ended in tracebacks (int('abc'), torch's "Invalid learning rate", Lightning's torch.load)
         "bad_seed": ([f"data.root={dataset_parquet}", "seed=abc"], "expected an integer seed"),
         "bad_lr": ([f"data.root={dataset_parquet}", "optim.lr=-1"], "Invalid learning rate"),

@@ -58,7 +58,7 @@ def sweep_stale_temps(path: str | Path) -> list[Path]:
         for p in path.parent.iterdir():
             if not p.name.startswith(prefix):
                 continue
-            pid = p.name[len(prefix):]
+            pid = p.name[len(prefix):].split(".")[0]  # .NAME.tmp-PID or .NAME.tmp-PID.parts
             if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
                 with contextlib.suppress(OSError):
                     if p.is_dir():

@@ -42,7 +42,7 @@ class ActivationSnapshots(L.Callback):
         if self._data is None:
             dm = trainer.datamodule
             blocks = list(iter_split(dm.manifest, self.split, max_trajectories=self.n_trajectories,
-                                     velocity_field=dm.velocity_field))
+                                     velocity_field=dm.velocity_field, verify=dm.verify))
             self._data = {k: np.concatenate([b[k] for b in blocks]) for k in blocks[0]}
         return self._data
 

@@ -1,28 +1,52 @@
 """``slgcm-export`` and ``slgcm-eval``: command-line tools over trained checkpoints.
 
-Bad input prints one line on stderr and exits with status 2; nothing is written under the final name until it is
-complete.
+Bad input prints one line on stderr and exits with status 2, a failure at run time (a full disk, an unwritable
+folder) one line and status 1, SIGINT or SIGTERM one line and 128 + the signal number; nothing is written under
+the final name until it is complete, and an interrupted write leaves no temporary file.
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from slgcm.errors import SlgcmError
+from slgcm.errors import ConfigError, SlgcmError
 
-__all__ = ["export_app", "eval_app", "export_main", "eval_main"]
+__all__ = ["export_app", "eval_app", "export_main", "eval_main", "EXIT_STATUS"]
 
-export_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
-eval_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+#: The ``--help`` epilog of every slgcm command.
+EXIT_STATUS = ("Exit status: 0 done; 1 failure at run time (full disk, unwritable folder, diverging run: rerun "
+               "once fixed, finished files are kept); 2 invalid input (an option, a dataset, a checkpoint); "
+               "130/143 interrupted by SIGINT/SIGTERM.")
+
+export_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, epilog=EXIT_STATUS)
+eval_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, epilog=EXIT_STATUS)
+VERIFY = typer.Option("--verify/--no-verify", help="check each shard's sha256 against the manifest before "
+                      "reading it (values are checked either way: finite, positions inside the arena)")
+
+
+def error_line(exc: BaseException) -> tuple[str, int]:
+    """The one-line message and exit status of an error: ``exc.exit_code`` for slgcm's, 1 for OSError."""
+    if isinstance(exc, SlgcmError):
+        return str(exc), exc.exit_code
+    from slgcm.atomic import FULL, storage_error
+
+    if isinstance(exc, OSError) and exc.errno in FULL:
+        return str(storage_error(exc.filename or ".", exc)), 1
+    if isinstance(exc, OSError):
+        return f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), 1
+    return f"{type(exc).__name__}: {exc}", 1
 
 
 def _fail(prog: str, exc: Exception) -> None:
-    print(f"{prog}: error: {exc}", file=sys.stderr)
-    raise typer.Exit(2)
+    message, code = error_line(exc)
+    print(f"{prog}: error: {message}", file=sys.stderr)
+    raise typer.Exit(code)
 
 
 @export_app.command()
@@ -37,13 +61,15 @@ def export(
         "--target-null", help="also write a null file for gridstats --null: random linear mixtures of the place-cell "
         "targets at the same positions, as many as the linear layer has units (docs/activations.md)")] = None,
     null_seed: Annotated[int, typer.Option("--null-seed", help="seed of the --target-null mixture weights")] = 0,
+    verify: Annotated[bool, VERIFY] = True,
 ) -> None:
     """Write linear-layer and LSTM activations, true and decoded poses per step (docs/activations.md)."""
     from slgcm.export import export_activations
 
     try:
         path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
-                                  max_trajectories=max_trajectories, target_null=target_null, null_seed=null_seed)
+                                  max_trajectories=max_trajectories, target_null=target_null, null_seed=null_seed,
+                                  verify=verify)
     except (SlgcmError, OSError) as exc:
         _fail("slgcm-export", exc)
     print(path)
@@ -62,6 +88,7 @@ def evaluate(
         typer.Option("--metrics", help="training log to plot as training_curves.png; default: the checkpoint's "
                      "run directory's csv/metrics.csv, when there is one"),
     ] = None,
+    verify: Annotated[bool, VERIFY] = True,
 ) -> None:
     """Path-integration accuracy: decoding error versus time step (a table and a plot), and the training curves."""
     from slgcm.curves import metrics_beside, plot_training_curves, read_metrics
@@ -69,7 +96,10 @@ def evaluate(
     from slgcm.evaluate import plot_errors, write_table
 
     try:
-        result = run_eval(ckpt, data, split=split, batch_size=batch_size, max_trajectories=max_trajectories)
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"expected --out to be a directory, got {out} which is a file")
+        result = run_eval(ckpt, data, split=split, batch_size=batch_size, max_trajectories=max_trajectories,
+                          verify=verify)
         out.mkdir(parents=True, exist_ok=True)
         table = write_table(result, out / "decoding_error.csv")
         plot = plot_errors(result, out / "decoding_error.png")
@@ -88,11 +118,44 @@ def evaluate(
         print(f"training curves: {curves}")
 
 
+def _stop_on_signals(prog: str) -> None:
+    """SIGINT and SIGTERM unwind the program (so writers remove their temporaries) after one line on stderr."""
+
+    def handler(signum, frame):
+        print(f"{prog}: interrupted by {signal.Signals(signum).name}; nothing was written under the final name; "
+              "rerun the same command", file=sys.stderr)
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+
+
+def run_app(app: typer.Typer, prog: str) -> None:
+    """Run a typer app with the signal handling above; leave with ``os._exit`` after an HDF5 write failed.
+
+    Once the HDF5 library has failed a write for lack of space, closing its files at interpreter exit crashes the
+    process (slgcm.writers); the error line has been printed by then, so the process ends without that cleanup.
+    """
+    from slgcm.writers import hdf5_failed
+
+    _stop_on_signals(prog)
+    code: int | str | None = 0
+    try:
+        app(prog_name=prog)
+    except SystemExit as exc:
+        code = exc.code
+    if hdf5_failed():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code if isinstance(code, int) else 1)
+    sys.exit(code)
+
+
 def export_main() -> None:
     """Entry point of ``slgcm-export``."""
-    export_app(prog_name="slgcm-export")
+    run_app(export_app, "slgcm-export")
 
 
 def eval_main() -> None:
     """Entry point of ``slgcm-eval``."""
-    eval_app(prog_name="slgcm-eval")
+    run_app(eval_app, "slgcm-eval")

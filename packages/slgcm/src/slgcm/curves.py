@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
+from slgcm.atomic import atomic_path
 from slgcm.errors import ConfigError
 
 __all__ = ["read_metrics", "plot_training_curves", "metrics_beside"]
@@ -103,8 +103,9 @@ def plot_training_curves(metrics: dict[str, tuple[np.ndarray, np.ndarray]], path
         ax.legend(fontsize=8)
     fig.suptitle("training curves")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return path

@@ -27,7 +27,6 @@ from slgcm.dataset import (
     Manifest,
     read_manifest,
     read_shard,
-    verify_checksums,
 )
 from slgcm.errors import ConfigError
 
@@ -118,8 +117,8 @@ class ShardStream(IterableDataset):
 
     def __init__(self, manifest: Manifest, split: str, fields, batch_size: int, *, shuffle: bool, seed: int,
                  drop_last: bool, shuffle_shards: int = 2, velocity_field: str = "ego_vel",
-                 rank: int = 0, world_size: int = 1):
-        self.manifest, self.split, self.fields = manifest, split, tuple(fields)
+                 rank: int = 0, world_size: int = 1, verify: bool = True):
+        self.manifest, self.split, self.fields, self.verify = manifest, split, tuple(fields), verify
         self.batch_size, self.shuffle, self.seed, self.drop_last = batch_size, shuffle, seed, drop_last
         self.shuffle_shards, self.velocity_field = max(1, shuffle_shards), velocity_field
         self.rank, self.world_size = rank, world_size
@@ -152,7 +151,8 @@ class ShardStream(IterableDataset):
         rng = np.random.default_rng([self.seed, self.epoch, 2, self.rank, worker])
         carry: dict[str, np.ndarray] | None = None
         for start in range(0, len(shards), self.shuffle_shards):
-            parts = [read_shard(self.manifest, s, self.fields) for s in shards[start : start + self.shuffle_shards]]
+            parts = [read_shard(self.manifest, s, self.fields, verify=self.verify)
+                     for s in shards[start : start + self.shuffle_shards]]
             if carry is not None:
                 parts.insert(0, carry)
             buf = {k: np.concatenate([p[k] for p in parts]) for k in self.fields}
@@ -245,7 +245,9 @@ class TrajectoryDataModule(L.LightningDataModule):
     velocity_field : str
         The (T, 3) input field, ``ego_vel`` or ``odom_ego_vel`` (noisy odometry) when the dataset has it.
     verify : bool
-        Check every shard's sha256 against the manifest in ``setup`` (reads every byte once).
+        Check each shard's sha256 against the manifest as it is loaded (on by default; about 1.6 ms per MB, once
+        per load: once per run in ``memory`` mode, every epoch in ``stream`` mode). Values are checked whatever
+        this says: finite, and positions inside the arena.
     seed : int
         Seed of the shuffling; the data order is a function of ``(seed, epoch)`` only.
     train_split, eval_split : str
@@ -256,7 +258,7 @@ class TrajectoryDataModule(L.LightningDataModule):
 
     def __init__(self, root: str, batch_size: int = 10, eval_batch_size: int = 500, mode: str = "auto",
                  memory_limit_mb: float = 1024.0, num_workers: int = 0, shuffle_shards: int = 2,
-                 velocity_field: str = "ego_vel", verify: bool = False, seed: int = 0,
+                 velocity_field: str = "ego_vel", verify: bool = True, seed: int = 0,
                  train_split: str = "train", eval_split: str = "eval",
                  max_train_trajectories: int | None = None, max_eval_trajectories: int | None = None):
         super().__init__()
@@ -291,16 +293,12 @@ class TrajectoryDataModule(L.LightningDataModule):
         n = min(n, limit) if limit else n
         return "memory" if n * floats * _BYTES_PER_FLOAT < self.memory_limit_mb * 2**20 else "stream"
 
-    def setup(self, stage: str | None = None) -> None:
-        if self.verify:
-            verify_checksums(self.manifest)
-
     def load_split(self, split: str) -> dict[str, np.ndarray]:
         """Read a whole split into memory (cached)."""
         if split not in self._arrays:
             parts, have, limit = [], 0, self.max_trajectories.get(split)
             for shard in self.manifest.split_shards(split):
-                parts.append(read_shard(self.manifest, shard, self.fields))
+                parts.append(read_shard(self.manifest, shard, self.fields, verify=self.verify))
                 have += shard.n_trajectories
                 if limit and have >= limit:
                     break
@@ -354,7 +352,7 @@ class TrajectoryDataModule(L.LightningDataModule):
             warnings.warn("max_*_trajectories is ignored in stream mode", stacklevel=2)
         stream = ShardStream(self.manifest, split, self.fields, batch_size, shuffle=train, seed=self.seed,
                              drop_last=train, shuffle_shards=self.shuffle_shards,
-                             velocity_field=self.velocity_field, rank=rank, world_size=world)
+                             velocity_field=self.velocity_field, rank=rank, world_size=world, verify=self.verify)
         # Workers must not persist: each epoch they need a fresh copy of the dataset carrying the new epoch.
         return _EpochLoader(stream, batch_size=None, epoch_fn=self._epoch,
                             batches_fn=self._batches_done if train else None,

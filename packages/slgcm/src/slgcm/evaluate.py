@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from slgcm.atomic import atomic_path
 from slgcm.build import Loaded, load_checkpoint
 from slgcm.dataset import read_manifest
 from slgcm.errors import ConfigError
@@ -51,8 +51,11 @@ class EvalResult:
 
 
 def evaluate(ckpt: str | Path | Loaded, data: str | Path, split: str = "eval", batch_size: int = 500,
-             max_trajectories: int | None = None) -> EvalResult:
-    """Decode position (mean of the top-k place-cell centres) and heading after every step of every trajectory."""
+             max_trajectories: int | None = None, verify: bool = True) -> EvalResult:
+    """Decode position (mean of the top-k place-cell centres) and heading after every step of every trajectory.
+
+    ``verify`` checks each shard's sha256 against the manifest before reading it.
+    """
     loaded = ckpt if isinstance(ckpt, Loaded) else load_checkpoint(ckpt)
     manifest = read_manifest(data)
     check_compatible(loaded, manifest)
@@ -62,7 +65,7 @@ def evaluate(ckpt: str | Path | Loaded, data: str | Path, split: str = "eval", b
     T = manifest.T
     s_pos, s_pos2, s_hd, n = np.zeros(T), np.zeros(T), np.zeros(T), 0
     for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=max_trajectories,
-                            velocity_field=velocity_field):
+                            velocity_field=velocity_field, verify=verify):
         out = run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k)
         d = np.linalg.norm(out["decoded_positions"] - out["positions"], axis=-1) * 100.0
         dh = np.abs((out["decoded_headings"] - out["headings"] + math.pi) % (2 * math.pi) - math.pi)
@@ -78,15 +81,13 @@ def evaluate(ckpt: str | Path | Loaded, data: str | Path, split: str = "eval", b
 
 def write_table(result: EvalResult, path: Path) -> Path:
     """CSV with one row per step: ``step, pos_err_cm, pos_rmse_cm, hd_err_deg, beyond_training``."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "w", newline="") as f:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["step", "pos_err_cm", "pos_rmse_cm", "hd_err_deg", "beyond_training"])
         for t in range(len(result.pos_err_cm)):
             beyond = result.trained_T is not None and t >= result.trained_T
             w.writerow([t, f"{result.pos_err_cm[t]:.4f}", f"{result.pos_rmse_cm[t]:.4f}",
                         f"{result.hd_err_deg[t]:.4f}", int(beyond)])
-    os.replace(tmp, path)
     return path
 
 
@@ -112,8 +113,9 @@ def plot_errors(result: EvalResult, path: Path) -> Path | None:
             a.axvline(result.trained_T, color="k", ls="--", lw=0.8)
     fig.suptitle(f"path integration over {result.n} trajectories")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return path

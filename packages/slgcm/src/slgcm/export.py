@@ -126,14 +126,16 @@ def export_meta(place: PlaceCells, hd: HeadDirectionCells, extent, config: dict,
 
 
 def iter_split(manifest: Manifest, split: str, fields=EXPORT_FIELDS, block_rows: int = 500,
-               max_trajectories: int | None = None, velocity_field: str = "ego_vel") -> Iterator[dict]:
-    """Blocks of at most ``block_rows`` trajectories of a split, in file order (bounded memory)."""
+               max_trajectories: int | None = None, velocity_field: str = "ego_vel",
+               verify: bool = True) -> Iterator[dict]:
+    """Blocks of at most ``block_rows`` trajectories of a split, in file order (bounded memory); each shard's
+    sha256 is checked first unless ``verify`` is false (:func:`slgcm.dataset.iter_shard_blocks`)."""
     read = tuple(velocity_field if f == "ego_vel" else f for f in fields)
     # traj_id is optional for foreign datasets; every other field is required and checked by the reader.
     read = tuple(f for f in read if f != "traj_id" or f in manifest.fields)
     left = max_trajectories
     for shard in manifest.split_shards(split):
-        for block in iter_shard_blocks(manifest, shard, read, block_rows):
+        for block in iter_shard_blocks(manifest, shard, read, block_rows, verify=verify):
             if velocity_field != "ego_vel":
                 block["ego_vel"] = block.pop(velocity_field)
             if left is not None:
@@ -169,7 +171,7 @@ def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
 
 def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | Path, split: str = "eval",
                        batch_size: int = 500, max_trajectories: int | None = None,
-                       target_null: str | Path | None = None, null_seed: int = 0) -> Path:
+                       target_null: str | Path | None = None, null_seed: int = 0, verify: bool = True) -> Path:
     """Write the activations of a trained network over one split of a dataset.
 
     Parameters
@@ -191,6 +193,8 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
         positions, with ``null = "target_mixture"`` and ``null_seed`` among its constant keys.
     null_seed : int
         Seed of the mixture weights.
+    verify : bool
+        Check each shard's sha256 against the manifest before reading it.
 
     Returns
     -------
@@ -225,7 +229,7 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
             null_writer = stack.enter_context(open_writer(target_null, n, null_shapes, null_meta))
             weights = mixture_weights(loaded.place.n_cells, shapes["activations"][-1], null_seed)
         for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=n,
-                                velocity_field=velocity_field):
+                                velocity_field=velocity_field, verify=verify):
             arrays = run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k)
             writer.write(arrays)
             if null_writer is not None:

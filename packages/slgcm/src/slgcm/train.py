@@ -181,7 +181,7 @@ def train(cfg: DictConfig) -> float | None:
     for lg in loggers:
         lg.log_hyperparams(run_config)
     torch.set_float32_matmul_precision("high")
-    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    _fit(trainer, module, datamodule, cfg.get("ckpt_path"))
     ckpt_cb = trainer.checkpoint_callback
     trained = trainer.global_step != resume_step or not cfg.get("ckpt_path")
     if trained and ckpt_cb is not None and ckpt_cb.dirpath:
@@ -191,6 +191,27 @@ def train(cfg: DictConfig) -> float | None:
         trainer.validate(module, datamodule=datamodule, verbose=False)
     metric = trainer.callback_metrics.get(cfg.get("optimized_metric"))
     return None if metric is None else float(metric)
+
+
+def _fit(trainer, module, datamodule, ckpt_path) -> None:
+    """``trainer.fit``, with SIGTERM and Ctrl-C reported in one line and exit status 143 and 130.
+
+    Lightning stops at the end of the current batch either way; its SIGTERM exit would otherwise be status 0, as
+    if the run had finished.
+    """
+    from lightning.pytorch.utilities.exceptions import SIGTERMException
+
+    try:
+        trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
+    except SystemExit as exc:
+        if not (isinstance(exc, SIGTERMException) or trainer.interrupted):
+            raise
+        cb = trainer.checkpoint_callback
+        last = Path(cb.dirpath) / "last.ckpt" if cb is not None and cb.dirpath else None
+        hint = f"; resume with ckpt_path={last}" if last is not None and last.is_file() else ""
+        name = "SIGTERM" if isinstance(exc, SIGTERMException) else "SIGINT"
+        print(f"slgcm-train: interrupted by {name} at step {trainer.global_step}{hint}", file=sys.stderr)
+        sys.exit(143 if name == "SIGTERM" else 130)
 
 
 def _finished_run(cfg: DictConfig, step: int, csv_logs) -> tuple[float | None] | None:

@@ -1,49 +1,94 @@
 """Streaming writers of activation files (``.h5``, ``.npz``, ``.parquet``) in the layout of docs/activations.md.
 
 A writer is created with the per-trajectory shape of every array key and the total number of trajectories, takes
-blocks of trajectories in order with :meth:`write`, and only on :meth:`close` renames its temporary file to the
-final name, so an interrupted export never leaves a file that looks complete.
+blocks of trajectories in order with :meth:`write`, and only on :meth:`close` flushes its temporary file to disk
+and renames it to the final name, so an interrupted export never leaves a file that looks complete, and an
+earlier file of that name stays whole until the new one replaces it.
+
+Full disks. The uncompressed formats (``.h5``, ``.npz``) check before they start that the filesystem has room
+for the whole file. This matters for HDF5: once the HDF5 library has failed a write for lack of space, the process
+crashes (a segmentation fault) when the file is closed or the interpreter exits. Should that happen anyway (the
+disk filled up by another process meanwhile), :func:`hdf5_failed` says so, and the command-line tools then leave
+with ``os._exit`` after their one error line. Any other full-disk error is a :class:`~slgcm.errors.StorageError`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
-import tempfile
+import shutil
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from slgcm.errors import ConfigError
+from slgcm.atomic import (
+    FULL,
+    check_free_space,
+    fsync_dir,
+    fsync_file,
+    storage_error,
+    sweep_stale_temps,
+    temp_name,
+)
+from slgcm.errors import ConfigError, StorageError
 
-__all__ = ["ActivationWriter", "open_writer", "FORMATS"]
+__all__ = ["ActivationWriter", "open_writer", "FORMATS", "hdf5_failed", "expected_bytes"]
 
 FORMATS = (".h5", ".npz", ".parquet")
+_HDF5_FAILED = False
+
+
+def hdf5_failed() -> bool:
+    """Whether an HDF5 write failed in this process (see the module docstring: exit with ``os._exit``)."""
+    return _HDF5_FAILED
+
+
+def _disk_full(exc: BaseException) -> bool:
+    if isinstance(exc, OSError) and exc.errno in FULL:
+        return True
+    return "errno = 28" in str(exc) or "No space left on device" in str(exc)
+
+
+def expected_bytes(n: int, shapes: dict[str, tuple[int, ...]]) -> int:
+    """Bytes of the arrays of an export of ``n`` trajectories, uncompressed (float32, and int64 ``traj_id``)."""
+    return sum(n * int(np.prod(shape, dtype=np.int64)) * (8 if key == "traj_id" else 4)
+               for key, shape in shapes.items())
 
 
 class ActivationWriter:
     """Base class: per-trajectory arrays ``arrays`` (shape (N, ...)) plus constant ``meta`` arrays and strings."""
 
+    #: free space needed, as a multiple of the uncompressed size (0: no check; compressed formats)
+    room_factor = 0.0
+
     def __init__(self, out: Path, n: int, shapes: dict[str, tuple[int, ...]], meta: dict):
         self.out, self.n, self.shapes, self.meta = Path(out), int(n), shapes, meta
-        self.tmp = self.out.with_name(f".{self.out.name}.tmp-{os.getpid()}")
+        sweep_stale_temps(self.out)  # left by a killed export of the same name
+        self.tmp = temp_name(self.out)
         self.done = 0
         self.closed = False
+        if self.room_factor:
+            check_free_space(self.out, self.room_factor * expected_bytes(self.n, shapes) + 2**20)
 
     def write(self, block: dict[str, np.ndarray]) -> None:
         k = len(next(iter(block.values())))
         if self.done + k > self.n:
             raise ValueError(f"expected at most {self.n} trajectories, got {self.done + k}")
-        self._write(block, self.done, k)
+        with self._storage():
+            self._write(block, self.done, k)
         self.done += k
 
     def close(self) -> Path:
         if self.done != self.n:
             raise ValueError(f"expected {self.n} trajectories written, got {self.done}")
-        self._close()
-        os.replace(self.tmp, self.out)
+        with self._storage():
+            self._close()
+            fsync_file(self.tmp)
+            os.replace(self.tmp, self.out)
         self.closed = True
+        fsync_dir(self.out.parent)
         return self.out
 
     def abort(self) -> None:
@@ -52,8 +97,32 @@ class ActivationWriter:
         self.closed = True
         try:
             self._close()
+        except (OSError, RuntimeError):
+            pass  # the error that made us abort is the one to report
         finally:
+            self._remove_temps()
+
+    def _remove_temps(self) -> None:
+        if self.tmp.is_dir():
+            shutil.rmtree(self.tmp, ignore_errors=True)
+        else:
             self.tmp.unlink(missing_ok=True)
+
+    @contextlib.contextmanager
+    def _storage(self):
+        """Turn a full disk into a StorageError, the temporaries removed (h5py reports it as a RuntimeError)."""
+        try:
+            yield
+        except (OSError, RuntimeError) as exc:
+            if not _disk_full(exc):
+                raise
+            self.closed = True
+            self._on_full()
+            self._remove_temps()
+            raise storage_error(self.out) from None
+
+    def _on_full(self) -> None:
+        """Hook for a format that must not touch its file again after a full disk."""
 
     def __enter__(self):
         return self
@@ -64,6 +133,8 @@ class ActivationWriter:
 
 
 class _H5Writer(ActivationWriter):
+    room_factor = 1.02
+
     def __init__(self, *args):
         super().__init__(*args)
         import h5py
@@ -84,16 +155,25 @@ class _H5Writer(ActivationWriter):
 
     def _close(self):
         if self.f:
-            self.f.close()
-            self.f = None
+            f, self.f = self.f, None
+            f.close()
+
+    def _on_full(self) -> None:
+        # Closing an HDF5 file after a failed write crashes the process; drop it unclosed and let the caller exit.
+        global _HDF5_FAILED
+        _HDF5_FAILED = True
+        self.f = None
 
 
 class _NpzWriter(ActivationWriter):
     """Each key streams into its own ``.npy`` file (header first, then blocks); close zips them without loading."""
 
+    room_factor = 2.02  # the .npy parts and the zip hold the data twice until the parts are removed
+
     def __init__(self, *args):
         super().__init__(*args)
-        self.dir = Path(tempfile.mkdtemp(prefix=".npz-", dir=self.out.parent))
+        self.dir = self.tmp.with_name(self.tmp.name + ".parts")
+        self.dir.mkdir()
         self.files = {}
         for key, shape in self.shapes.items():
             f = open(self.dir / f"{key}.npy", "wb")
@@ -118,9 +198,11 @@ class _NpzWriter(ActivationWriter):
                 for key, value in self.meta.items():
                     with zf.open(f"{key}.npy", "w", force_zip64=True) as g:
                         np.lib.format.write_array(g, np.asarray(value))
-        for p in self.dir.glob("*.npy"):
-            p.unlink()
-        self.dir.rmdir()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def _remove_temps(self) -> None:
+        super()._remove_temps()
+        shutil.rmtree(self.dir, ignore_errors=True)
 
 
 class _ParquetWriter(ActivationWriter):
@@ -171,8 +253,14 @@ def open_writer(out: str | Path, n: int, shapes: dict[str, tuple[int, ...]], met
     if cls is None:
         raise ConfigError(f"expected an output ending in {', '.join(FORMATS)}, got {out.name!r}")
     if not out.parent.is_dir():
-        raise ConfigError(f"expected an existing directory for {out}, got none; create {out.parent} first")
+        got = "a file" if out.parent.exists() else "none"
+        raise ConfigError(f"expected an existing directory for {out}, got {got} at {out.parent}; create the "
+                          "directory first")
     try:
         return cls(out, n, shapes, meta)
+    except StorageError:
+        raise
     except OSError as exc:
-        raise ConfigError(f"expected a writable location for {out}, got {type(exc).__name__}: {exc}") from None
+        if exc.errno in FULL:
+            raise storage_error(out, exc) from None
+        raise StorageError(f"expected a writable location for {out}, got {type(exc).__name__}: {exc}") from None
