@@ -143,8 +143,12 @@ def test_missing_dataset_is_a_clear_error(tmp_path):
 
 def test_help_explains_the_options():
     out = run("generate", "--help", check_rc=0).stdout
-    for word in ("--shard-range", "--workers", "--backend", "m/s", "seconds"):
+    for word in ("--shard-range", "--workers", "--backend", "m/s", "seconds", "Exit status: 0 ok, 1 runtime failure"):
         assert word in out
+    from trajgen.cli import app
+
+    for command in app.registered_commands:  # every command documents its exit status
+        assert command.epilog and command.epilog.startswith("Exit status: 0 "), command.name
 
 
 def test_config_file_and_set_overrides(tmp_path):

@@ -334,7 +334,7 @@ def _os_error_line(exc: OSError) -> tuple[str, int]:
     if isinstance(exc, NotADirectoryError):
         return f"expected a folder, got {name}, a path through a file", 2
     if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
-        return f"cannot write {name}: {exc.strerror}; choose another --out or make it writable", 1
+        return f"cannot write {name}: {exc.strerror}; make its folder writable or choose another --out", 1
     return f"{exc.strerror or exc}: {name}".rstrip(": "), 1
 
 

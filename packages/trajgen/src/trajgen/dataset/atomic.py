@@ -17,7 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
 
-from trajgen.errors import NoSpaceError
+from trajgen.errors import DatasetError, NoSpaceError
 
 NO_SPACE_ERRNOS = (errno.ENOSPC, errno.EDQUOT)
 #: Free space kept beyond a large write's own size: file-system block rounding and metadata, the receipt and
@@ -44,7 +44,7 @@ def remove_stale_temps(path: Path) -> list[Path]:
             try:
                 tmp.unlink()
                 removed.append(tmp)
-            except FileNotFoundError:
+            except OSError:  # gone already, or a read-only folder: a hidden leftover that every reader ignores
                 pass
     return removed
 
@@ -115,9 +115,12 @@ def atomic_write(path: Path, mode: str = "wb") -> Iterator[IO]:
     Yields
     ------
     The open temporary file. On any exception, KeyboardInterrupt and SystemExit included, it is closed and
-    removed and ``path`` is untouched; ENOSPC or EDQUOT become :class:`NoSpaceError`.
+    removed and ``path`` is untouched; ENOSPC or EDQUOT become :class:`NoSpaceError`, a folder at ``path``
+    :class:`~trajgen.errors.DatasetError`.
     """
     path = Path(path)
+    if path.is_dir():  # os.replace would fail naming the temporary file
+        raise DatasetError(f"expected a file, got {path} which is a folder; remove it and rerun")
     tmp = temp_path(path)
     done = False
     try:
@@ -133,15 +136,22 @@ def atomic_write(path: Path, mode: str = "wb") -> Iterator[IO]:
         fsync_dir(path.parent)
     except OSError as exc:
         if exc.errno in NO_SPACE_ERRNOS:
+            _remove(tmp)  # first, so that the message counts the space the temporary file held
             raise no_space(path, exc) from None
+        if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):  # name the file, not its temporary sibling
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise
     finally:
         if not done:
-            try:
-                tmp.unlink()
-            except OSError:  # never there (open failed) or already gone: nothing to clean
-                pass
+            _remove(tmp)
         ACTIVE_TEMPS.discard(tmp)
+
+
+def _remove(tmp: Path) -> None:
+    try:
+        tmp.unlink()
+    except OSError:  # never there (open failed) or already gone: nothing to clean
+        pass
 
 
 def write_bytes(path: Path, data: bytes) -> None:

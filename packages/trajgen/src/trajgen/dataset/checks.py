@@ -10,7 +10,9 @@ from pathlib import Path, PurePosixPath
 
 import numpy as np
 
-from trajgen.errors import DatasetError
+from trajgen.config import GenerationConfig, from_dict
+from trajgen.dataset.schema import SCHEMA_VERSION
+from trajgen.errors import ConfigError, DatasetError
 
 # value kinds of the specs below
 INT, NUM, STR, ANY = "an integer", "a number", "a string", "anything"
@@ -174,3 +176,30 @@ def check_manifest_values(m: dict) -> None:
                 raise ValueError(f"fields.{name}.shape: expected sizes (integers or \"T\"), got {_short(spec['shape'])}")
     for i, entry in enumerate(m["shards"]):
         check_shard_entry(entry, f"shards[{i}]")
+
+
+def manifest_problem(out: Path) -> tuple[dict | None, str | None]:
+    """``(manifest, None)`` for a sound ``DIR/manifest.json`` (its ``config`` made complete), ``(None, why)``
+    for a corrupted or malformed one, ``(None, None)`` if there is none."""
+    path = Path(out) / "manifest.json"
+    try:
+        m = read_json(path, "the manifest")
+    except FileNotFoundError:
+        return None, None
+    except DatasetError as exc:
+        return None, str(exc)
+    if not isinstance(m, dict):
+        return None, f"{path}: expected a JSON object, got {type(m).__name__}"
+    if m.get("schema_version") != SCHEMA_VERSION:
+        return None, f"{path}: expected schema_version {SCHEMA_VERSION}, got {_short(m.get('schema_version'))}"
+    missing = [k for k in MANIFEST if k not in m]
+    if missing:
+        return None, f"{path} lacks the key(s) {', '.join(missing)}"
+    try:
+        check_manifest_values(m)
+        m["config"] = from_dict(GenerationConfig, m["config"]).to_dict()
+    except ConfigError as exc:
+        return None, f"{path} is malformed (config: {exc})"
+    except ValueError as exc:
+        return None, f"{path} is malformed ({exc})"
+    return m, None

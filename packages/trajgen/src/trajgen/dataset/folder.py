@@ -9,9 +9,9 @@ from trajgen.dataset.atomic import json_text, write_text
 from trajgen.dataset.checks import (
     RECEIPT,
     check,
-    check_manifest_values,
     check_shard_entry,
     describe_path,
+    manifest_problem,
     read_json,
 )
 from trajgen.dataset.plan import CONFIG_FILE, RECEIPTS, ShardSpec, plan_shards, receipt_path
@@ -43,8 +43,10 @@ def read_receipt(cfg: GenerationConfig, spec: ShardSpec, out: Path) -> tuple[dic
         return None, f"{rp} (a shard receipt) is malformed ({exc}); its shard is made again"
     if receipt["config_hash"] != cfg.content_hash():
         raise DatasetError(f"{out} holds shards of another dataset (config hash differs in {rp.name}); {FIX}")
+    first = spec.global_index * cfg.per_shard
     want = {"path": spec.path, "split": spec.split, "index": spec.index, "global_index": spec.global_index,
-            "n_trajectories": cfg.per_shard}  # fmt: skip
+            "n_trajectories": cfg.per_shard, "traj_id_first": first, "traj_id_last": first + cfg.per_shard - 1,
+            "seed": {"entropy": cfg.seed, "spawn_key": [spec.global_index]}}  # fmt: skip
     wrong = [k for k, v in want.items() if receipt[k] != v]
     if wrong:
         return None, f"{rp} does not describe its shard ({wrong[0]} is {receipt[wrong[0]]!r}); its shard is made again"
@@ -61,7 +63,7 @@ def verified_receipt(
     receipt, problem = read_receipt(cfg, spec, out)
     if problem and notes is not None:
         notes.append(problem)
-    if receipt is None or not (out / spec.path).is_file():
+    if receipt is None or not (out / spec.path).is_file() or (out / spec.path).stat().st_size != receipt["bytes"]:
         return None
     if check_hash and sha256_of(out / spec.path) != receipt["sha256"]:
         return None
@@ -81,22 +83,6 @@ def _saved_config(out: Path) -> tuple[GenerationConfig | None, str | None]:
         return None, f"{path} is not a valid generation config ({exc})"
 
 
-def _manifest_problem(out: Path) -> tuple[dict | None, str | None]:
-    path = out / "manifest.json"
-    try:
-        m = read_json(path, "the manifest")
-        if not isinstance(m, dict):
-            raise ValueError(f"expected a JSON object, got {type(m).__name__}")
-        check_manifest_values(m)
-        return m, None
-    except FileNotFoundError:
-        return None, None
-    except DatasetError as exc:
-        return None, str(exc)
-    except ValueError as exc:
-        return None, f"{path} (the manifest) is malformed ({exc})"
-
-
 def check_folder(cfg: GenerationConfig, out: Path) -> list[str]:
     """Refuse an output folder that holds anything but (part of) this very dataset; return notes.
 
@@ -112,7 +98,7 @@ def check_folder(cfg: GenerationConfig, out: Path) -> list[str]:
     notes = []
     want = cfg.content_hash()
     other = f"{out} already holds another dataset"
-    manifest, manifest_problem = _manifest_problem(out)
+    manifest, broken = manifest_problem(out)
     if manifest is not None and manifest["config_hash"] != want:
         raise DatasetError(f"{other} ({manifest['name']}, made with a different config); {FIX}")
     saved, saved_problem = _saved_config(out)
@@ -155,11 +141,10 @@ def check_folder(cfg: GenerationConfig, out: Path) -> list[str]:
             for f in sorted((out / split).iterdir()):
                 if not f.name.startswith(".") and f"{split}/{f.name}" not in planned:
                     raise DatasetError(f"{other} (shard {split}/{f.name} is not one this config makes); {FIX}")
-    if manifest_problem:
-        intact = saved is not None and all(s.path in receipts and (out / s.path).is_file() for s in specs)
-        if intact:
-            raise DatasetError(f"{manifest_problem}; the shards and receipts are intact: rebuild it with `trajgen manifest {out}`")
-        raise DatasetError(f"{manifest_problem}; delete it and rerun this command to finish the dataset")
+    if broken:
+        if saved is not None and all(s.path in receipts and (out / s.path).is_file() for s in specs):
+            raise DatasetError(f"{broken}; the shards and receipts are intact: rebuild it with `trajgen manifest {out}`")
+        raise DatasetError(f"{broken}; delete it and rerun this command to finish the dataset")
     if saved_problem:
         notes.append(f"{saved_problem}; rewritten from these options")
     return notes

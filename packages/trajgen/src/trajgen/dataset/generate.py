@@ -220,6 +220,8 @@ def generate(
     with folder_lock(out, shared=ranged):
         with meta_lock(out):
             notes = check_folder(cfg, out)
+            for shared in (out / CONFIG_FILE, out / "manifest.json", out / "README.md"):
+                remove_stale_temps(shared)  # every writer of these holds the meta lock: leftovers are stale
             save_config(cfg, out)
         specs = [s for s in plan_shards(cfg) if s.global_index in wanted]
         # receipts whose file this call has hashed (the kept ones) or written (the new ones): finalize trusts them

@@ -15,8 +15,9 @@ atomically):
     overlapping ranges never make the same shard at once; the second one leaves that shard to the first.
 
 The meta and shard lock files are removed on release; a process that locked a file which was meanwhile removed
-(or replaced) notices by its inode and locks again. The folder lock file stays: shared holders cannot know
-whether they are the last one. flock over NFS works only where the client and server support it (Linux
+(or replaced) notices by its inode and locks again. The folder lock file stays (a shared holder cannot remove
+it safely), emptied by its last holder; shared holders append their records, and a refused writer names the
+live ones (on this host, records of dead processes are skipped). flock over NFS works only where the client and server support it (Linux
 clients emulate it with byte-range locks since 2.6.12; mounts with ``nolock`` or ``local_lock`` make it local
 to one host), which is the caveat of running ``--shard-range`` jobs on several hosts into one NFS folder.
 """
@@ -195,6 +196,13 @@ def folder_lock(folder: Path, *, shared: bool = False, command: str | None = Non
     finally:
         del _HELD[key]
         if fd >= 0:
+            if writable:  # the last holder clears the records, so that the file names only live holders
+                try:
+                    if shared:  # only if no other shard-range job holds it still
+                        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    os.ftruncate(fd, 0)
+                except OSError:
+                    pass
             os.close(fd)  # releases the flock
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from trajgen.config import GenerationConfig, from_dict
 from trajgen.dataset.atomic import write_json
-from trajgen.dataset.checks import MANIFEST, check_manifest_values, describe_path, read_json
+from trajgen.dataset.checks import MANIFEST, describe_path, manifest_problem
 from trajgen.dataset.folder import verified_receipt
 from trajgen.dataset.plan import plan_shards
 from trajgen.dataset.schema import SCHEMA_VERSION, concrete_shape, field_specs
@@ -139,30 +139,13 @@ def load_manifest(out: Path) -> dict:
         One line naming the file, the first bad key, what was expected and what was found, and the fix.
     """
     out = Path(out)
-    path = out / "manifest.json"
     if not out.is_dir():
         raise DatasetError(f"expected a dataset folder, got {out} {describe_path(out)}")
-    if not path.exists():
+    if not (out / "manifest.json").exists():
         raise DatasetError(f"{out} has no manifest.json: not a finished trajgen dataset (rerun `trajgen generate`)")
-    fix = f"rebuild it with `trajgen manifest {out}`"
-    try:
-        m = read_json(path, "the manifest")
-    except DatasetError as exc:
-        raise DatasetError(f"{exc}; {fix}") from None
-    if not isinstance(m, dict):
-        raise DatasetError(f"{path}: expected a JSON object, got {type(m).__name__}; {fix}")
-    if m.get("schema_version") != SCHEMA_VERSION:
-        raise DatasetError(f"{path}: expected schema_version {SCHEMA_VERSION}, got {m.get('schema_version')!r}")
-    missing = [k for k in REQUIRED_KEYS if k not in m]
-    if missing:
-        raise DatasetError(f"{path} lacks the key(s) {', '.join(missing)}; regenerate it with `trajgen manifest {out}`")
-    try:
-        check_manifest_values(m)
-        m["config"] = from_dict(GenerationConfig, m["config"]).to_dict()
-    except ConfigError as exc:
-        raise DatasetError(f"{path} is malformed (config: {exc}); {fix}") from None
-    except ValueError as exc:
-        raise DatasetError(f"{path} is malformed ({exc}); {fix}") from None
+    m, problem = manifest_problem(out)
+    if problem:
+        raise DatasetError(f"{problem}; rebuild it with `trajgen manifest {out}`")
     return m
 
 

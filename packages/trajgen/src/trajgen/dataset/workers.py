@@ -153,7 +153,7 @@ def run_parallel(
     Raises
     ------
     WorkerError
-        A worker process died (the shard it was making is named); the other workers are stopped.
+        A worker process died; the other workers are stopped.
     Exception
         The first exception a task raised, after the other workers are stopped.
     """
@@ -170,9 +170,9 @@ def run_parallel(
                 task = pending.pop(f)
                 try:
                     result = f.result()
-                except BrokenProcessPool:
+                except BrokenProcessPool:  # which worker, and so which shard, the executor does not say
                     raise WorkerError(
-                        f"a worker process died while making {task[1].path} (killed, out of memory or crashed); "
+                        "a worker process died (killed by a signal, out of memory, or crashed); "
                         "rerun the same command to resume"
                     ) from None
                 on_result(task, result)
