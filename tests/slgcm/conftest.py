@@ -151,3 +151,18 @@ def compose_cfg(tmp_path):
 
     yield make
     GlobalHydra.instance().clear()
+
+
+@pytest.fixture(scope="session")
+def trained(tmp_path_factory, dataset_parquet):
+    """A smoke network trained for 20 steps (seed 7): its last.ckpt."""
+    from slgcm.train import train
+
+    out = tmp_path_factory.mktemp("trained")
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=["experiment=smoke", f"data.root={dataset_parquet}", f"paths.output_dir={out}",
+                                          "callbacks.activation_snapshots.every_n_steps=null", "seed=7"])
+    GlobalHydra.instance().clear()
+    train(cfg)
+    return out / "checkpoints" / "last.ckpt"

@@ -21,27 +21,9 @@ from slgcm.dataset import read_manifest
 from slgcm.errors import CheckpointError
 from slgcm.evaluate import evaluate
 from slgcm.export import export_activations
-from slgcm.train import train
 
 BIN = Path(sys.executable).parent
 PER_STEP = {"activations": 32, "lstm": 16, "positions": 2, "decoded_positions": 2}
-
-
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory, dataset_parquet):
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from slgcm.train import config_dir
-
-    out = tmp_path_factory.mktemp("trained")
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        cfg = compose("train", overrides=["experiment=smoke", f"data.root={dataset_parquet}", f"paths.output_dir={out}",
-                                          "callbacks.activation_snapshots.every_n_steps=null", "seed=7"])
-    GlobalHydra.instance().clear()
-    train(cfg)
-    return out / "checkpoints" / "last.ckpt"
 
 
 def _read(path):

@@ -72,7 +72,8 @@ def load_checkpoint(path: str | Path) -> Loaded:
     """
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"expected a checkpoint file, got {str(path)!r} which does not exist")
+        what = "which is a folder" if path.is_dir() else "which does not exist"
+        raise CheckpointError(f"expected a checkpoint file, got {str(path)!r} {what}")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as exc:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
@@ -81,10 +82,16 @@ def load_checkpoint(path: str | Path) -> Loaded:
     if not meta or "config" not in meta:
         raise CheckpointError(f"expected a checkpoint written by slgcm-train, got {path} without an 'slgcm' section")
     cfg = meta["config"]
-    place, hd, net = build_parts(cfg, meta["extent"])
-    state = ckpt["state_dict"]
-    for prefix, mod in (("net.", net), ("place.", place), ("hd.", hd)):
-        mod.load_state_dict({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)})
-        mod.eval()
-    return Loaded(net=net, place=place, hd=hd, config=cfg, seed=meta.get("seed"),
-                  global_step=int(ckpt.get("global_step", 0)), decode_k=int(cfg["model"].get("decode_k", 3)))
+    try:
+        place, hd, net = build_parts(cfg, meta["extent"])
+        state = ckpt["state_dict"]
+        for prefix, mod in (("net.", net), ("place.", place), ("hd.", hd)):
+            mod.load_state_dict({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)})
+            mod.eval()
+        return Loaded(net=net, place=place, hd=hd, config=cfg, seed=meta.get("seed"),
+                      global_step=int(ckpt.get("global_step", 0)), decode_k=int(cfg["model"].get("decode_k", 3)))
+    except Exception as exc:  # noqa: BLE001 - a damaged slgcm section: any failure to rebuild means the same
+        why = " ".join(str(exc).split())[:120]
+        raise CheckpointError(f"expected a checkpoint written by slgcm-train, got {path} whose network cannot be "
+                              f"rebuilt ({type(exc).__name__}: {why}); the file is damaged or from another slgcm "
+                              "version") from None

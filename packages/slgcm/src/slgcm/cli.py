@@ -7,7 +7,6 @@ the final name until it is complete, and an interrupted write leaves no temporar
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 from pathlib import Path
@@ -131,24 +130,9 @@ def _stop_on_signals(prog: str) -> None:
 
 
 def run_app(app: typer.Typer, prog: str) -> None:
-    """Run a typer app with the signal handling above; leave with ``os._exit`` after an HDF5 write failed.
-
-    Once the HDF5 library has failed a write for lack of space, closing its files at interpreter exit crashes the
-    process (slgcm.writers); the error line has been printed by then, so the process ends without that cleanup.
-    """
-    from slgcm.writers import hdf5_failed
-
+    """Run a typer app with the signal handling above."""
     _stop_on_signals(prog)
-    code: int | str | None = 0
-    try:
-        app(prog_name=prog)
-    except SystemExit as exc:
-        code = exc.code
-    if hdf5_failed():
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code if isinstance(code, int) else 1)
-    sys.exit(code)
+    app(prog_name=prog)
 
 
 def export_main() -> None:

@@ -7,9 +7,11 @@ earlier file of that name stays whole until the new one replaces it.
 
 Full disks. The uncompressed formats (``.h5``, ``.npz``) check before they start that the filesystem has room
 for the whole file. This matters for HDF5: once the HDF5 library has failed a write for lack of space, the process
-crashes (a segmentation fault) when the file is closed or the interpreter exits. Should that happen anyway (the
-disk filled up by another process meanwhile), :func:`hdf5_failed` says so, and the command-line tools then leave
-with ``os._exit`` after their one error line. Any other full-disk error is a :class:`~slgcm.errors.StorageError`.
+crashes (a segmentation fault) at the next flush or close, and nothing can be done about it from Python. So the
+HDF5 writer also reserves the file's whole size on disk before its first block (``posix_fallocate``; glibc
+emulates it on filesystems without native support), which closes the window between the check and the writes:
+another process filling the disk meanwhile makes the reservation fail, cleanly. Every full-disk error is a
+:class:`~slgcm.errors.StorageError`.
 """
 
 from __future__ import annotations
@@ -34,17 +36,9 @@ from slgcm.atomic import (
 )
 from slgcm.errors import ConfigError, StorageError
 
-__all__ = ["ActivationWriter", "open_writer", "FORMATS", "hdf5_failed", "expected_bytes"]
+__all__ = ["ActivationWriter", "open_writer", "FORMATS", "expected_bytes"]
 
 FORMATS = (".h5", ".npz", ".parquet")
-_HDF5_FAILED = False
-
-
-def hdf5_failed() -> bool:
-    """Whether an HDF5 write failed in this process (see the module docstring: exit with ``os._exit``)."""
-    return _HDF5_FAILED
-
-
 def _disk_full(exc: BaseException) -> bool:
     if isinstance(exc, OSError) and exc.errno in FULL:
         return True
@@ -117,12 +111,8 @@ class ActivationWriter:
             if not _disk_full(exc):
                 raise
             self.closed = True
-            self._on_full()
             self._remove_temps()
             raise storage_error(self.out) from None
-
-    def _on_full(self) -> None:
-        """Hook for a format that must not touch its file again after a full disk."""
 
     def __enter__(self):
         return self
@@ -148,6 +138,24 @@ class _H5Writer(ActivationWriter):
                 self.f.create_dataset(key, data=value, dtype=h5py.string_dtype())
             else:
                 self.f.create_dataset(key, data=np.asarray(value))
+        self._reserve(int(self.room_factor * expected_bytes(self.n, self.shapes)) + 2**20)
+
+    def _reserve(self, n_bytes: int) -> None:
+        """Allocate the file's blocks now (HDF5 gives back what it does not use when it closes the file)."""
+        fd = os.open(self.tmp, os.O_RDWR)
+        try:
+            os.posix_fallocate(fd, 0, n_bytes)
+        except OSError as exc:
+            if exc.errno in FULL:
+                self.f.close()  # HDF5 itself has not failed: closing is safe
+                self.f = None
+                self._remove_temps()
+                raise storage_error(self.out, exc) from None
+            # EOPNOTSUPP/EINVAL: a filesystem without reservations; the free-space check must do
+        except AttributeError:  # no posix_fallocate (macOS)
+            pass
+        finally:
+            os.close(fd)
 
     def _write(self, block, start, k):
         for key, arr in block.items():
@@ -157,12 +165,6 @@ class _H5Writer(ActivationWriter):
         if self.f:
             f, self.f = self.f, None
             f.close()
-
-    def _on_full(self) -> None:
-        # Closing an HDF5 file after a failed write crashes the process; drop it unclosed and let the caller exit.
-        global _HDF5_FAILED
-        _HDF5_FAILED = True
-        self.f = None
 
 
 class _NpzWriter(ActivationWriter):
