@@ -16,7 +16,17 @@ from trajgen.config import (
     PolicyConfig,
     RobotConfig,
 )
-from trajgen.errors import ConfigError, DatasetError, TrajgenError
+from trajgen.errors import (
+    ConfigError,
+    DatasetError,
+    InputError,
+    Interrupted,
+    LockHeldError,
+    NoSpaceError,
+    RuntimeFailure,
+    TrajgenError,
+    WorkerError,
+)
 from trajgen.policy import WallAvoidingRandomPolicy
 
 try:
@@ -42,11 +52,17 @@ __all__ = [
     "DatasetError",
     "EnvConfig",
     "GenerationConfig",
+    "InputError",
+    "Interrupted",
+    "LockHeldError",
+    "NoSpaceError",
     "NoiseConfig",
     "PhysicsConfig",
     "PolicyConfig",
     "RobotConfig",
+    "RuntimeFailure",
     "TrajgenError",
     "WallAvoidingRandomPolicy",
+    "WorkerError",
     "__version__",
 ]

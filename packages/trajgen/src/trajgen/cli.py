@@ -197,8 +197,11 @@ def generate(
             cfg, out, workers=workers, shard_range=shard_range, on_progress=None if quiet else on_progress, name=name
         )
     except BaseException:
-        if bar is not None:
-            bar.live.transient = True  # the error line alone, not a half-finished bar above it
+        if bar is not None:  # the error line alone, not a half-finished bar above it
+            if bar.console.is_terminal:
+                bar.live.transient = True  # erased on stop (quiet would leave the cursor hidden)
+            else:
+                bar.console.quiet = True  # a log: the bar would be printed once, on stop
         raise
     finally:
         if bar is not None:
