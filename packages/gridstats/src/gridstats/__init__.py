@@ -4,6 +4,7 @@ Array functions are batched over units (leading axes broadcast) and take their o
 See ``docs/gridstats.md`` for every definition and convention.
 """
 
+from ._atomic import GridstatsOutputError
 from ._validation import GridstatsInputError, GridstatsWarning
 from .autocorr import autocorrelograms
 from .fields import border_scores, field_labels, spatial_coherence
@@ -19,6 +20,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "GridstatsInputError",
+    "GridstatsOutputError",
     "GridstatsWarning",
     "Thresholds",
     "autocorrelograms",

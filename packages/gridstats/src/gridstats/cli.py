@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import warnings
@@ -10,12 +11,20 @@ from typing import Annotated
 
 import typer
 
+EXIT_STATUS = (
+    "Exit status: 0 ok; 1 runtime failure (disk full, unwritable folder, out of memory; an earlier output of "
+    "the same name is left as it was); 2 invalid input (a bad option value, or a missing, damaged or malformed "
+    "file); 3 internal error (a bug: GRIDSTATS_DEBUG=1 shows the traceback); 130 interrupted (Ctrl-C). "
+    "Every error is one line on stderr."
+)
+
 app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
     no_args_is_help=True,
     help="Spatial-tuning scores (gridness, border, head direction, spatial information) of an activations "
     "file (.npz, .h5, .parquet or .npy with keys activations, positions, headings; see docs/gridstats.md).",
+    epilog=EXIT_STATUS,
 )
 
 FILE_ARG = typer.Argument(help="Activations file: .npz, .h5/.hdf5, .parquet, or .npy (+ <stem>.positions.npy).")
@@ -31,18 +40,22 @@ NULL = typer.Option(
     None, "--null", help="Null activations file (e.g. the untrained network): units must also beat its 95th "
     "percentile. Repeatable: units must beat every null's.",
 )
-SHUFFLES = typer.Option(0, "--shuffles", min=0, help="Circular-shift shuffles for per-unit 95th/99th percentiles.")
-SEED = typer.Option(0, "--seed", help="Seed of the shuffles (recorded in the table's metadata).")
+# The cap is far above any useful count (each shuffle costs a full scoring pass) and keeps a typo such as
+# 1e20 a usage error instead of a failed allocation.
+SHUFFLES = typer.Option(0, "--shuffles", min=0, max=100_000,
+                        help="Circular-shift shuffles for per-unit 95th/99th percentiles.")
+SEED = typer.Option(0, "--seed", min=0, help="Seed of the shuffles (recorded in the table's metadata).")
 TOP = typer.Option(16, "--top", min=1, help="Units per figure.")
 FIG_DIR = typer.Option(Path("figs"), "--out", "-o", help="Directory for the PNG and PDF figures.")
 
 
 class _CliError(Exception):
-    pass
+    """An invalid option value (exit status 2)."""
 
 
 def _say(msg: str) -> None:
-    print(f"gridstats: {msg}", file=sys.stderr)
+    # One line, always: some library messages (h5py's) span several.
+    print("gridstats: " + " ".join(str(msg).split()), file=sys.stderr)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
@@ -59,6 +72,60 @@ def _parse_extent(text):
     if len(v) != 4:
         raise _CliError(f"expected --extent XMIN,XMAX,YMIN,YMAX in metres, got {text!r}")
     return ((v[0], v[1]), (v[2], v[3]))
+
+
+def _check_common(nan_mode, sigma):
+    if nan_mode not in ("exclude", "zero"):
+        raise _CliError(f"expected --nan-mode 'exclude' or 'zero', got {nan_mode!r}")
+    if not math.isfinite(sigma):
+        raise _CliError(f"expected --sigma to be a finite number of bins >= 0, got {sigma!r}")
+
+
+def _check_table_out(out: Path) -> None:
+    from .io import _what_is_there, check_output_folder
+
+    if out.suffix.lower() not in (".parquet", ".csv"):
+        raise _CliError(f"expected --out ending in .parquet or .csv, got {out.name!r}")
+    there = _what_is_there(out)
+    if there not in (None, "no file"):
+        raise _CliError(f"expected --out to name a table file, got {there} at {out}; "
+                        f"name a file, e.g. {out / 'scores.parquet'}")  # fmt: skip
+    check_output_folder(out.parent, f"an existing directory for {out}")
+
+
+def _make_out_dir(out: Path) -> None:
+    """Create the --out directory of plot and report, or say what stands in its way (before any work)."""
+    from ._atomic import output_error
+    from .io import _what_is_there, blocking_parent
+
+    there = _what_is_there(out)
+    if there == "a directory":
+        return
+    if there != "no file":
+        raise _CliError(f"expected --out to be a directory, got {there or 'a file'} at {out}; "
+                        "choose another name or move it away")  # fmt: skip
+    blocked = blocking_parent(out)
+    if blocked is not None:
+        raise _CliError(f"expected --out to be a directory, got {blocked[1]} at {blocked[0]}, where a directory "
+                        "should be; choose another place")  # fmt: skip
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise output_error(exc, out, action="create the directory") from None
+
+
+def _check_figures(extras) -> None:
+    from .io import _what_is_there
+
+    for f in extras:
+        there = _what_is_there(f)
+        if f.suffix.lower() != ".png" or there is not None:
+            got = f"{there} at {f}" if there not in (None, "no file") else repr(str(f))
+            raise _CliError(f"expected --figure to name an existing .png file, got {got}")
+        with open(f, "rb") as fh:
+            head = fh.read(8)
+        if head != b"\x89PNG\r\n\x1a\n":
+            raise _CliError(f"expected --figure to name a PNG image, got {f} starting {head!r}; export it as PNG")
 
 
 def _progress():
@@ -111,19 +178,30 @@ def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, 
 
 
 def _guard(fn):
-    """Run a command body; turn expected failures into one line on stderr and exit status 2."""
+    """Run a command body; turn each expected failure into one line on stderr and its exit status.
+
+    2 for invalid input (an option value, a file), 1 for a runtime failure (a write, memory), 130 for
+    Ctrl-C (temporary files are gone by then: the writers remove theirs on the way out).
+    """
     from ._validation import GridstatsInputError
 
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
         try:
             return fn()
-        except (GridstatsInputError, _CliError, OSError, ValueError) as exc:
+        except (GridstatsInputError, _CliError, ValueError) as exc:
             _say(f"error: {exc}")
             raise typer.Exit(2) from None
+        except OSError as exc:  # the readers turn theirs into GridstatsInputError: what is left is output
+            _say(f"error: {exc}")
+            raise typer.Exit(1) from None
         except MemoryError:
-            _say("error: out of memory; score fewer units at a time or use float32 activations")
-            raise typer.Exit(2) from None
+            _say("error: out of memory; use fewer --bins, --hd-bins or --shuffles, score fewer units at a "
+                 "time, or use float32 activations")  # fmt: skip
+            raise typer.Exit(1) from None
+        except KeyboardInterrupt:
+            _say("error: interrupted; no output was left half-written")
+            raise typer.Exit(130) from None
         except Exception as exc:  # a bug, not bad input: still one line, with a way to get the traceback
             if os.environ.get("GRIDSTATS_DEBUG"):
                 raise
@@ -131,7 +209,7 @@ def _guard(fn):
             raise typer.Exit(3) from None
 
 
-@app.command("score")
+@app.command("score", epilog=EXIT_STATUS)
 def score_cmd(
     file: Annotated[Path, FILE_ARG],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output table: .parquet (keeps metadata) or .csv.")],
@@ -149,8 +227,8 @@ def score_cmd(
     def body():
         from .io import write_table
 
-        if out.suffix.lower() not in (".parquet", ".csv"):
-            raise _CliError(f"expected --out ending in .parquet or .csv, got {out.name!r}")
+        _check_common(nan_mode, sigma)
+        _check_table_out(out)
         with _progress() as p:
             _, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, null=null,
                                        shuffles=shuffles, seed=seed, progress=p)  # fmt: skip
@@ -162,7 +240,7 @@ def score_cmd(
     _guard(body)
 
 
-@app.command("plot")
+@app.command("plot", epilog=EXIT_STATUS)
 def plot_cmd(
     file: Annotated[Path, FILE_ARG],
     out: Path = FIG_DIR,
@@ -178,7 +256,8 @@ def plot_cmd(
     def body():
         from .report import make_figures
 
-        out.mkdir(parents=True, exist_ok=True)
+        _check_common(nan_mode, sigma)
+        _make_out_dir(out)
         with _progress() as p:
             data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, progress=p)
         figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins,
@@ -192,7 +271,7 @@ def plot_cmd(
     _guard(body)
 
 
-@app.command("report")
+@app.command("report", epilog=EXIT_STATUS)
 def report_cmd(
     file: Annotated[Path, FILE_ARG],
     out: Annotated[Path, typer.Option("--out", "-o", help="Directory for report.html, scores.parquet, figures.")],
@@ -225,10 +304,9 @@ def report_cmd(
         from .summary import format_headline, headline
 
         extras = list(figure or [])
-        for f in extras:
-            if f.suffix.lower() != ".png" or not f.is_file():
-                raise _CliError(f"expected --figure to name an existing .png file, got {str(f)!r}")
-        out.mkdir(parents=True, exist_ok=True)
+        _check_common(nan_mode, sigma)
+        _check_figures(extras)
+        _make_out_dir(out)
         with _progress() as p:
             data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, null=null,
                                           shuffles=shuffles, seed=seed, progress=p)  # fmt: skip
@@ -251,9 +329,10 @@ def main() -> None:
         rv = app(standalone_mode=False)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
-    except typer.Abort:
-        _say("error: aborted")
+    except (typer.Abort, KeyboardInterrupt):
+        _say("error: interrupted")
         sys.exit(130)
+
     except typer.TyperException as exc:
         if type(exc).__name__ == "NoArgsIsHelpError":
             app(["--help"])

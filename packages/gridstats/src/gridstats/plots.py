@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .io import write_bytes
+from ._atomic import write_bytes
 
 __all__ = ["ratemap_grid", "sac_grid", "polar_grid", "spacing_histogram", "save_figure"]
 

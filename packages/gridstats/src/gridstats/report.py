@@ -14,7 +14,7 @@ from . import plots
 from ._validation import GridstatsWarning
 from .autocorr import autocorrelograms
 from .headdirection import hd_scores
-from .io import write_bytes
+from ._atomic import write_bytes
 from .ratemaps import ratemaps
 from .table import METADATA_KEY
 
