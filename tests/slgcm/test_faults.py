@@ -76,7 +76,7 @@ _SAVE = textwrap.dedent("""
     from lightning.fabric.utilities.cloud_io import _atomic_save
     from slgcm.checkpointing import AtomicCheckpointIO
     path, which = sys.argv[1], sys.argv[2]
-    ckpt = {"value": torch.full((40_000_000,), 2.0)}  # 160 MB: a copy across filesystems takes a while
+    ckpt = {"value": torch.full((12_000_000,), 2.0)}  # 48 MB: a copy across filesystems takes a while
     (_atomic_save if which == "lightning" else AtomicCheckpointIO().save_checkpoint)(ckpt, path)
 """)
 
@@ -113,7 +113,7 @@ def test_kill_during_a_checkpoint_save_on_another_filesystem(tmp_path, which):
         except Exception:  # noqa: BLE001 - the damage being demonstrated
             value = None
         if which == "lightning":
-            if value is not None and value.numel() == 40_000_000:
+            if value is not None and value.numel() == 12_000_000:
                 pytest.skip("the copy finished before the kill landed; nothing shown this time")
             assert value is None  # the fault, reproduced: last.ckpt is neither the old nor the new checkpoint
         else:
@@ -136,7 +136,8 @@ def _metrics(run: Path) -> list[dict]:
     return sorted(({k: r.get(k, "") for k in keep} for r in rows), key=lambda r: (int(r["step"]), r["val/loss"]))
 
 
-def test_killed_right_after_a_checkpoint_the_resumed_run_logs_every_row_once(dataset_parquet, tmp_path):
+def test_killed_right_after_a_checkpoint_the_resumed_run_logs_every_row_once(compose_cfg, dataset_parquet, tmp_path,
+                                                                             capsys):
     """The run folder on /dev/shm; SIGKILL the moment last.ckpt appears (step 10 of 20), then rerun. The resumed
     run continues from that checkpoint, and its metrics.csv has exactly the rows of an uninterrupted run: none
     lost (they were flushed before the checkpoint), none doubled. A rerun of the finished run writes nothing."""
@@ -145,8 +146,7 @@ def test_killed_right_after_a_checkpoint_the_resumed_run_logs_every_row_once(dat
         common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.log_every_n_steps=1"]
         env = dict(os.environ, OMP_NUM_THREADS="1")
         ref = tmp_path / "ref"
-        subprocess.run([str(BIN / "slgcm-train"), *common, f"hydra.run.dir={ref}"], env=env, check=True,
-                       capture_output=True, timeout=300)
+        train(compose_cfg(*common, f"paths.output_dir={ref}"))  # the uninterrupted run, in this process
         run = folder / "run"
         last = run / "checkpoints" / "last.ckpt"
         args = [str(BIN / "slgcm-train"), *common, f"hydra.run.dir={run}"]
@@ -156,14 +156,16 @@ def test_killed_right_after_a_checkpoint_the_resumed_run_logs_every_row_once(dat
         p.kill()
         p.wait()
         assert torch.load(last, weights_only=False)["global_step"] == 10
-        again = subprocess.run([*args, f"ckpt_path={last}"], env=env, capture_output=True, text=True, timeout=300)
-        assert again.returncode == 0, again.stderr[-2000:]
+        # the reruns in this process (what slgcm-train runs, without the 5 s of start-up)
+        train(compose_cfg(*common, f"paths.output_dir={run}", f"ckpt_path={last}"))
         assert torch.load(last, weights_only=False)["global_step"] == 20
         assert _metrics(run) == _metrics(ref)
         assert not _temps(run)
         stamps = {f: f.stat().st_mtime_ns for f in run.rglob("*") if f.is_file() and ".hydra" not in f.parts}
-        noop = subprocess.run([*args, f"ckpt_path={last}"], env=env, capture_output=True, text=True, timeout=300)
-        assert noop.returncode == 0 and "finished at step 20" in noop.stderr and "nothing to do" in noop.stderr
+        capsys.readouterr()
+        train(compose_cfg(*common, f"paths.output_dir={run}", f"ckpt_path={last}"))
+        err = capsys.readouterr().err
+        assert "finished at step 20" in err and "nothing to do" in err
         assert {f: f.stat().st_mtime_ns for f in stamps} == stamps and _metrics(run) == _metrics(ref)
     finally:
         subprocess.run(["rm", "-rf", str(folder)])
@@ -329,43 +331,66 @@ def test_non_finite_values_are_refused(make_dataset):
 
 # --- malformed files ---------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("damage", ["binary", "not_an_object", "shards_not_a_list", "T_a_string", "arena_null",
-                                    "shard_without_path", "sha_a_number", "fields_a_list"])
-def test_a_malformed_manifest_is_one_line_and_status_2_in_every_tool(trained, make_dataset, tmp_path, damage):
+MANIFEST_DAMAGE = {
+    "not_an_object": lambda m: [m],
+    "shards_not_a_list": lambda m: {**m, "shards": 5},
+    "T_a_string": lambda m: {**m, "T": "x"},
+    "T_fractional": lambda m: {**m, "T": 2.5},
+    "dt_negative": lambda m: {**m, "dt": -0.1},
+    "arena_null": lambda m: {**m, "arena": None},
+    "arena_reversed": lambda m: {**m, "arena": {"xmin": 1, "xmax": -1, "ymin": -1, "ymax": 1}},
+    "shard_not_an_object": lambda m: {**m, "shards": [3]},
+    "shard_without_path": lambda m: {**m, "shards": [{k: v for k, v in m["shards"][0].items() if k != "path"}]},
+    "sha_a_number": lambda m: {**m, "shards": [{**m["shards"][0], "sha256": 12}]},
+    "count_a_string": lambda m: {**m, "shards": [{**m["shards"][0], "n_trajectories": "16"}]},
+    "fields_a_list": lambda m: {**m, "fields": ["ego_vel"]},
+    "field_shape_null": lambda m: {**m, "fields": {"ego_vel": {"dtype": "float32", "shape": None}}},
+    "schema_true": lambda m: {**m, "schema_version": True},
+}
+
+
+@pytest.mark.parametrize("damage", sorted(MANIFEST_DAMAGE))
+def test_a_malformed_manifest_is_a_dataset_error(make_dataset, damage):
+    """Wrong types in manifest.json gave TypeError and KeyError tracebacks; each is now a DatasetError."""
     root = make_dataset("bad")
     path = root / "manifest.json"
-    m = json.loads(path.read_text())
+    path.write_text(json.dumps(MANIFEST_DAMAGE[damage](json.loads(path.read_text()))))
+    with pytest.raises(DatasetError, match=r"expected .* in .*manifest\.json"):
+        read_manifest(root)
+
+
+@pytest.mark.parametrize("damage", ["binary", "T_a_string"])
+def test_a_malformed_manifest_is_one_line_and_status_2_in_every_tool(trained, make_dataset, tmp_path, damage):
+    """A binary manifest.json was a UnicodeDecodeError traceback in slgcm-export and slgcm-eval."""
+    root = make_dataset("bad")
+    path = root / "manifest.json"
     if damage == "binary":
         path.write_bytes(bytes(range(256)) * 4)
     else:
-        if damage == "not_an_object":
-            m = [m]
-        elif damage == "shards_not_a_list":
-            m["shards"] = 5
-        elif damage == "T_a_string":
-            m["T"] = "x"
-        elif damage == "arena_null":
-            m["arena"] = None
-        elif damage == "shard_without_path":
-            del m["shards"][0]["path"]
-        elif damage == "sha_a_number":
-            m["shards"][0]["sha256"] = 12
-        elif damage == "fields_a_list":
-            m["fields"] = ["ego_vel"]
-        path.write_text(json.dumps(m))
+        path.write_text(json.dumps(MANIFEST_DAMAGE[damage](json.loads(path.read_text()))))
     for prog, args in (("slgcm-export", [str(trained), "--data", str(root), "--out", str(tmp_path / "a.h5")]),
                        ("slgcm-eval", [str(trained), "--data", str(root), "--out", str(tmp_path / "ev")])):
         p = subprocess.run([str(BIN / prog), *args], capture_output=True, text=True, timeout=300)
         assert p.returncode == 2, p.stderr[-2000:]
-        assert str(path) in _one_error_line(p, prog) or "manifest" in _one_error_line(p, prog)
+        assert str(path) in _one_error_line(p, prog)
     assert not list(tmp_path.glob("a.h5")) and not (tmp_path / "ev" / "decoding_error.csv").exists()
 
 
 @pytest.mark.parametrize("damage", ["truncated", "zeros", "text"])
-def test_a_damaged_checkpoint_is_one_line_and_status_2(trained, dataset_parquet, tmp_path, damage):
+def test_a_damaged_checkpoint_is_a_checkpoint_error(trained, tmp_path, damage):
+    from slgcm.build import load_checkpoint
+    from slgcm.errors import CheckpointError
+
     bad = tmp_path / "bad.ckpt"
     data = trained.read_bytes()
     bad.write_bytes({"truncated": data[: len(data) // 2], "zeros": bytes(len(data)), "text": b"hello"}[damage])
+    with pytest.raises(CheckpointError, match="expected a torch checkpoint"):
+        load_checkpoint(bad)
+
+
+def test_a_truncated_checkpoint_is_one_line_and_status_2(trained, dataset_parquet, tmp_path):
+    bad = tmp_path / "bad.ckpt"
+    bad.write_bytes(trained.read_bytes()[:1000])
     for prog, extra in (("slgcm-export", ["--out", str(tmp_path / "a.h5")]), ("slgcm-eval", ["--out", str(tmp_path)])):
         p = subprocess.run([str(BIN / prog), str(bad), "--data", str(dataset_parquet), *extra], capture_output=True,
                            text=True, timeout=300)

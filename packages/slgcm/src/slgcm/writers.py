@@ -249,6 +249,8 @@ def open_writer(out: str | Path, n: int, shapes: dict[str, tuple[int, ...]], met
     ------
     ConfigError
         For any other suffix or a missing parent directory.
+    StorageError
+        When the location cannot be written or has no room (see the module docstring).
     """
     out = Path(out)
     cls = {".h5": _H5Writer, ".npz": _NpzWriter, ".parquet": _ParquetWriter}.get(out.suffix.lower())
@@ -259,9 +261,14 @@ def open_writer(out: str | Path, n: int, shapes: dict[str, tuple[int, ...]], met
         raise ConfigError(f"expected an existing directory for {out}, got {got} at {out.parent}; create the "
                           "directory first")
     try:
-        return cls(out, n, shapes, meta)
-    except StorageError:
-        raise
+        try:
+            return cls(out, n, shapes, meta)
+        except BaseException:
+            # a signal or an error inside the constructor: the writer never existed for the caller to abort
+            tmp = temp_name(out)
+            shutil.rmtree(tmp.with_name(tmp.name + ".parts"), ignore_errors=True)
+            tmp.unlink(missing_ok=True)
+            raise
     except OSError as exc:
         if exc.errno in FULL:
             raise storage_error(out, exc) from None
