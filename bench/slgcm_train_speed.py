@@ -43,6 +43,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from slgcm.precision import cpu_bf16_lstm_supported
+
 T = 100
 
 
@@ -206,7 +208,8 @@ def ddp_rate(data: Path, B: int, steps: int) -> float:
 
 def probe_ddp(data: Path, B: int, steps: int) -> None:
     """Run in a child process (and, launched by Lightning, its second rank): print rank 0's rate."""
-    r = lightning_run(data, B, steps, precision="bf16-mixed", devices=2, out=data.parent / f"ddp-run-{B}")
+    precision = "bf16-mixed" if cpu_bf16_lstm_supported() else "32-true"  # as slgcm-train falls back
+    r = lightning_run(data, B, steps, precision=precision, devices=2, out=data.parent / f"ddp-run-{B}")
     if os.environ.get("LOCAL_RANK", "0") == "0":
         print(json.dumps({"rate": r}))
 
@@ -294,18 +297,27 @@ def main() -> None:
               f"process: {'defaults' if args.untuned else 'tune_process()'}")
         print(f"parquet read: {read:,.0f} trajectories/s (read_shard, all training fields); "
               f"memory-mode DataLoader at batch 64: {loader:,.0f} trajectories/s")
+        bf16 = cpu_bf16_lstm_supported()
+        if not bf16:
+            print("bf16 cases skipped: this CPU has no bf16 LSTM kernels (AVX512-BF16/AMX); ddp2 runs in 32-true, "
+                  "as slgcm-train's fallback does")
+        ddp_name = "ddp2_bf16" if bf16 else "ddp2_fp32"
         for B in (int(b) for b in args.batches.split(",")):
-            cases = {"baseline": baseline_step(B), "core": core_step(B), "core_bf16": core_step(B, bf16=True)}
+            cases = {"baseline": baseline_step(B), "core": core_step(B)}
+            if bf16:
+                cases["core_bf16"] = core_step(B, bf16=True)
             ddp = not args.no_ddp and B % 2 == 0
-            res = {k: [] for k in [*cases, "lightning", "lightning_bf16", *(["ddp2_bf16"] if ddp else [])]}
+            res = {k: [] for k in [*cases, "lightning", *(["lightning_bf16"] if bf16 else []),
+                                   *([ddp_name] if ddp else [])]}
             for _ in range(args.reps):
                 for k, fn in cases.items():
                     res[k].append(rate(fn, B, args.seconds))
                 steps = 10 + max(20, int(args.seconds * res["core"][-1] / B))
                 res["lightning"].append(lightning_run(data, B, steps))
-                res["lightning_bf16"].append(lightning_run(data, B, steps, precision="bf16-mixed"))
+                if bf16:
+                    res["lightning_bf16"].append(lightning_run(data, B, steps, precision="bf16-mixed"))
                 if ddp:  # half the batch per rank: twice the steps for about the same time
-                    res["ddp2_bf16"].append(ddp_rate(data, B, 2 * steps))
+                    res[ddp_name].append(ddp_rate(data, B, 2 * steps))
             base = statistics.median(res["baseline"])
             for k, v in res.items():
                 med = statistics.median(v)

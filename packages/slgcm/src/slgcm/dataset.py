@@ -265,7 +265,7 @@ def iter_shard_blocks(
     block_rows : int
         Maximum trajectories per block. Parquet shards are read by row group (1,000 trajectories by contract).
     verify : bool
-        Check the shard's sha256 before reading it (about 1.6 ms per MB on one core).
+        Check the shard's sha256 before reading it (about 0.8 ms per MB on one core: bench/slgcm_verify_cost.py).
 
     Yields
     ------
