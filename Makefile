@@ -12,12 +12,13 @@ export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 # pytest workers: the suite is sized for 2 cores.
 TEST_WORKERS ?= 2
 
-.PHONY: setup test demo reproduce lint bench clean help
+.PHONY: setup test faults demo reproduce lint bench clean help
 
 help:
 	@echo "make demo   - set up and run the main job: physics dataset -> train (fast) -> export -> score -> report"
 	@echo "make reproduce - the full study at paper scale (datasets of 100k trajectories; paper and fast presets)"
-	@echo "make test   - set up and run the whole test suite"
+	@echo "make test   - set up and run the whole test suite (the fault-injection tests included)"
+	@echo "make faults - only the fault-injection tests (docs/faults.md)"
 	@echo "make setup  - create .venv with the three packages (editable) and the test tools"
 	@echo "make lint   - ruff"
 	@echo "make bench  - run the benchmark scripts in bench/"
@@ -33,6 +34,11 @@ $(STAMP): pyproject.toml constraints.txt packages/trajgen/pyproject.toml package
 
 test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
+
+# kills during checkpoint saves, full disks (a small tmpfs where root may mount one), bit flips, malformed files,
+# concurrent writers, signals: docs/faults.md
+faults: setup
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m faults
 
 # The main job, resumable (a rerun reuses the dataset, the checkpoint and the scores): 8,000 physics trajectories,
 # the fast preset for 16k steps (at most 10 minutes), then export, evaluation and the gridstats report.
