@@ -65,6 +65,7 @@ def files(tmp_path_factory, arrays):
     np.savez_compressed(d / "c.npz", **arrays)
     write_h5(d / "a.h5", arrays)
     write_parquet(d / "a.parquet", arrays)
+    np.savez(d / "nohd.npz", **{k: v for k, v in arrays.items() if k != "headings"})  # one figure less to draw
     np.save(d / "b.npy", arrays["activations"])
     np.save(d / "b.positions.npy", arrays["positions"])
     return d
@@ -73,6 +74,18 @@ def files(tmp_path_factory, arrays):
 def _run(args):
     r = CliRunner().invoke(app, [str(a) for a in args])
     return r.exit_code, r.stdout, r.stderr.splitlines()
+
+
+@contextlib.contextmanager
+def _no_hang(seconds):
+    """Fail the whole run, with the stack, if a C library loops forever (pytest alone would stall)."""
+    import faulthandler
+
+    faulthandler.dump_traceback_later(seconds, exit=True)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
 
 
 def _assert_one_error(code, err, want_code, *fragments):
@@ -162,18 +175,16 @@ def test_a_damaged_hdf5_heap_is_refused_not_looped_on(tmp_path, files):
     assert int.from_bytes(data[size_at : size_at + 8], "little") == len(json.dumps({"seed": 7}))
     data[size_at] ^= 0x10  # 11 -> 27 bytes: the walk then lands in zeroed free space, an object of size 0
     (tmp_path / "heap.h5").write_bytes(data)
-    code, _, err = _run(["score", tmp_path / "heap.h5", "--out", tmp_path / "s.parquet"])
+    with _no_hang(60):
+        code, _, err = _run(["score", tmp_path / "heap.h5", "--out", tmp_path / "s.parquet"])
     _assert_one_error(code, err, 2, "global heap", "damaged")
 
 
 def test_fuzz_truncated_and_flipped_files(tmp_path, files):
     """Seeded cuts and bit flips of real files: exit 2 with one line, or 0 with a sane table; never a crash."""
-    import faulthandler
-
     rnd = random.Random(20260)
     seen = {0: 0, 2: 0}
-    faulthandler.dump_traceback_later(120, exit=True)  # a hang in a C library fails the run instead of stalling it
-    try:
+    with _no_hang(120):
         for name in ("a.npz", "c.npz", "a.h5", "a.parquet", "b.npy"):
             data = (files / name).read_bytes()
             n = len(data)
@@ -201,8 +212,6 @@ def test_fuzz_truncated_and_flipped_files(tmp_path, files):
                 else:  # harmless damage (a flipped number): a whole table, every line of stderr a warning
                     assert pq.read_table(out).num_rows == U and f"wrote {out}" in stdout
                     assert all(ln.startswith("gridstats: warning: ") for ln in err), err
-    finally:
-        faulthandler.cancel_dump_traceback_later()
     assert seen[2] >= 25  # every cut is an error; most header flips are too
 
 
@@ -350,7 +359,7 @@ def test_full_disk_in_every_writer_of_report(tmp_path, files, monkeypatch):
     disk = tmp_path / "disk"
     with _small_disk(disk, "1m") as mode:
         rep = disk / "rep"
-        args = ["report", files / "a.npz", "--out", rep, "--top", "1", "--bins", "16"]
+        args = ["report", files / "nohd.npz", "--out", rep, "--top", "1", "--bins", "16"]
         code, _, err = _run(args)
         assert code == 0, err
         first = _snapshot(rep)

@@ -115,13 +115,12 @@ def _make_out_dir(out: Path) -> None:
 
 
 def _check_figures(extras) -> None:
-    from .io import _what_is_there
+    from .io import check_input_file
 
     for f in extras:
-        there = _what_is_there(f)
-        if f.suffix.lower() != ".png" or there is not None:
-            got = f"{there} at {f}" if there not in (None, "no file") else repr(str(f))
-            raise _CliError(f"expected --figure to name an existing .png file, got {got}")
+        check_input_file(f, "--figure to name an existing .png file")
+        if f.suffix.lower() != ".png":
+            raise _CliError(f"expected --figure to name an existing .png file, got {str(f)!r}")
         with open(f, "rb") as fh:
             head = fh.read(8)
         if head != b"\x89PNG\r\n\x1a\n":

@@ -213,14 +213,15 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _GCOL = b"GCOL\x01\x00\x00\x00"  # a global heap collection, version 1 (the only one HDF5 writes)
 
 
-def _check_global_heaps(path):
+def _check_global_heaps(path, ds=None):
     """Refuse a damaged global heap before HDF5 parses it.
 
     Variable-length strings (the 'config' dataset or attribute) live in global heap collections. HDF5 2.0
     walks a collection object by object, each step the object's declared size: a size flipped to zero
     makes it loop forever (found by flipping one bit of a config string's heap), so the walk is replayed
-    here first. The collections are found by their 8-byte signature; data that merely contains those bytes
-    would have to look like a whole collection as well to be refused, which random numbers do not.
+    here first. For a contiguous dataset ``ds`` the collection is the one its heap ID points to; otherwise
+    (an attribute) every collection in the file, found by its 8-byte signature: data that merely contains
+    those bytes would also have to look like a whole collection to be refused, which numbers do not.
     """
     import mmap
 
@@ -228,13 +229,26 @@ def _check_global_heaps(path):
         base = next((b for b in (0, *(512 << k for k in range(24))) if m[b : b + 8] == _HDF5_SIGNATURE), None)
         if base is None or len(m) < base + 16:
             raise GridstatsInputError(f"{path}: expected an HDF5 signature {_HDF5_SIGNATURE!r}, got none")
-        # Size of lengths: byte 14 of a version 0/1 superblock, byte 10 of a version 2/3 one.
-        n = m[base + 14] if m[base + 8] in (0, 1) else m[base + 10]
-        if n not in (2, 4, 8, 16):
-            raise GridstatsInputError(f"{path}: expected an HDF5 'size of lengths' of 2, 4, 8 or 16, got {n}")
+        # Sizes of offsets and lengths: bytes 13, 14 of a version 0/1 superblock, bytes 9, 10 of a 2/3 one.
+        o, n = (m[base + 13], m[base + 14]) if m[base + 8] in (0, 1) else (m[base + 9], m[base + 10])
+        if o not in (2, 4, 8, 16) or n not in (2, 4, 8, 16):
+            raise GridstatsInputError(f"{path}: expected HDF5 sizes of offsets and lengths of 2 to 16 bytes, got {o}, {n}")
+        offset = ds.id.get_offset() if ds is not None else None
+        if offset is not None and ds.shape == () and offset + 8 + o <= len(m):
+            # A scalar string's storage: its length (4 bytes), the collection's address, the object's index.
+            at = base + int.from_bytes(m[offset + 4 : offset + 4 + o], "little")
+            if m[at : at + 8] != _GCOL:
+                raise GridstatsInputError(f"{path}: expected a global heap at byte {at} for '{ds.name}', got none; "
+                                          "the file is damaged: write it again")  # fmt: skip
+            heaps = [at]
+        else:
+            heaps = []
+            at = m.find(_GCOL)
+            while at >= 0:
+                heaps.append(at)
+                at = m.find(_GCOL, at + 8)
         objhdr = 8 + n
-        at = m.find(_GCOL)
-        while at >= 0:
+        for at in heaps:
             size = int.from_bytes(m[at + 8 : at + 8 + n], "little")
             end = at + size
             p = at + 8 + n
@@ -251,7 +265,6 @@ def _check_global_heaps(path):
                         f"{osize} bytes at byte {p}; the file is damaged: write it again"
                     )
                 p += need
-            at = m.find(_GCOL, max(end, at + 1))
 
 
 def _read_h5(path):
@@ -278,7 +291,7 @@ def _read_h5(path):
                         f"got {ds.id.get_storage_size()}; the file is damaged or was not fully written: write it again"
                     )
                 if key == "config" and ds.dtype.kind == "O":
-                    _check_global_heaps(path)
+                    _check_global_heaps(path, ds)
                 out[key] = ds[()]
             elif key in ("extent", "config") and key in f.attrs:
                 dtype = f.attrs.get_id(key).dtype

@@ -157,7 +157,11 @@ def spacing_histogram(spacing_all, spacing_above, *, side_m, title=None):
 
 
 def save_figure(fig, stem, *, formats=("png", "pdf"), dpi=110):
-    """Write ``fig`` as ``stem.png`` and ``stem.pdf`` (each through a temporary name); return the paths."""
+    """Write ``fig`` as ``stem.png`` and ``stem.pdf``; return the paths.
+
+    Each file is rendered in memory and written atomically (:func:`gridstats._atomic.atomic_write`): a
+    full disk raises :class:`gridstats.GridstatsOutputError` and leaves an earlier file of that name whole.
+    """
     paths = []
     for fmt in formats:
         buf = io.BytesIO()

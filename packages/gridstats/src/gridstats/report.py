@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from . import plots
+from ._atomic import write_bytes
 from ._validation import GridstatsWarning
 from .autocorr import autocorrelograms
 from .headdirection import hd_scores
-from ._atomic import write_bytes
 from .ratemaps import ratemaps
 from .table import METADATA_KEY
 
@@ -135,6 +135,12 @@ def write_report(data, table, figures, out_dir, *, summary=None, extra_figures=(
     Returns
     -------
     path : Path
+
+    Raises
+    ------
+    GridstatsOutputError
+        A write failed (a full disk, an unwritable folder). Each file is written atomically, so every file
+        in ``out_dir`` is then either the earlier one or a complete new one.
     """
     from .summary import format_headline
 
