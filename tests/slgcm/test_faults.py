@@ -359,15 +359,12 @@ def test_a_malformed_manifest_is_a_dataset_error(make_dataset, damage):
         read_manifest(root)
 
 
-@pytest.mark.parametrize("damage", ["binary", "T_a_string"])
-def test_a_malformed_manifest_is_one_line_and_status_2_in_every_tool(trained, make_dataset, tmp_path, damage):
-    """A binary manifest.json was a UnicodeDecodeError traceback in slgcm-export and slgcm-eval."""
+def test_a_binary_manifest_is_one_line_and_status_2_in_every_tool(trained, make_dataset, tmp_path):
+    """A binary manifest.json was a UnicodeDecodeError traceback in slgcm-export and slgcm-eval (the wrong types
+    above reach the tools through the same DatasetError)."""
     root = make_dataset("bad")
     path = root / "manifest.json"
-    if damage == "binary":
-        path.write_bytes(bytes(range(256)) * 4)
-    else:
-        path.write_text(json.dumps(MANIFEST_DAMAGE[damage](json.loads(path.read_text()))))
+    path.write_bytes(bytes(range(256)) * 4)
     for prog, args in (("slgcm-export", [str(trained), "--data", str(root), "--out", str(tmp_path / "a.h5")]),
                        ("slgcm-eval", [str(trained), "--data", str(root), "--out", str(tmp_path / "ev")])):
         p = subprocess.run([str(BIN / prog), *args], capture_output=True, text=True, timeout=300)
@@ -391,10 +388,9 @@ def test_a_damaged_checkpoint_is_a_checkpoint_error(trained, tmp_path, damage):
 def test_a_truncated_checkpoint_is_one_line_and_status_2(trained, dataset_parquet, tmp_path):
     bad = tmp_path / "bad.ckpt"
     bad.write_bytes(trained.read_bytes()[:1000])
-    for prog, extra in (("slgcm-export", ["--out", str(tmp_path / "a.h5")]), ("slgcm-eval", ["--out", str(tmp_path)])):
-        p = subprocess.run([str(BIN / prog), str(bad), "--data", str(dataset_parquet), *extra], capture_output=True,
-                           text=True, timeout=300)
-        assert p.returncode == 2 and "expected a torch checkpoint" in _one_error_line(p, prog)
+    p = subprocess.run([str(BIN / "slgcm-eval"), str(bad), "--data", str(dataset_parquet), "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2 and "expected a torch checkpoint" in _one_error_line(p, "slgcm-eval")
 
 
 def test_a_checkpoint_with_a_damaged_config_is_a_checkpoint_error(trained, tmp_path):

@@ -14,7 +14,7 @@ import typer
 EXIT_STATUS = (
     "Exit status: 0 ok; 1 runtime failure (disk full, unwritable folder, out of memory; an earlier output of "
     "the same name is left as it was); 2 invalid input (a bad option value, or a missing, damaged or malformed "
-    "file); 3 internal error (a bug: GRIDSTATS_DEBUG=1 shows the traceback); 130 interrupted (Ctrl-C). "
+    "file); 3 internal error (a bug: GRIDSTATS_DEBUG=1 shows the traceback); 130/143 interrupted (Ctrl-C/SIGTERM). "
     "Every error is one line on stderr."
 )
 
@@ -198,9 +198,9 @@ def _guard(fn):
             _say("error: out of memory; use fewer --bins, --hd-bins or --shuffles, score fewer units at a "
                  "time, or use float32 activations")  # fmt: skip
             raise typer.Exit(1) from None
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             _say("error: interrupted; no output was left half-written")
-            raise typer.Exit(130) from None
+            raise typer.Exit(143 if isinstance(exc, _Terminated) else 130) from None
         except Exception as exc:  # a bug, not bad input: still one line, with a way to get the traceback
             if os.environ.get("GRIDSTATS_DEBUG"):
                 raise
@@ -322,15 +322,26 @@ def report_cmd(
     _guard(body)
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is (as Ctrl-C is), so that writers remove their temporaries."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
 def main() -> None:
     """Console-script entry point: usage errors, too, are one line on stderr (exit status 2)."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         rv = app(standalone_mode=False)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
-    except (typer.Abort, KeyboardInterrupt):
+    except (typer.Abort, KeyboardInterrupt) as exc:
         _say("error: interrupted")
-        sys.exit(130)
+        sys.exit(143 if isinstance(exc, _Terminated) or isinstance(exc.__context__, _Terminated) else 130)
 
     except typer.TyperException as exc:
         if type(exc).__name__ == "NoArgsIsHelpError":

@@ -15,7 +15,9 @@ import json
 import os
 import random
 import shutil
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import h5py
@@ -25,6 +27,7 @@ import pytest
 from typer.testing import CliRunner
 
 import gridstats._atomic as atomic
+import gridstats.cli as gridstats_cli
 from gridstats.cli import app
 
 pytestmark = pytest.mark.faults
@@ -433,3 +436,34 @@ def test_interrupt_mid_write_exits_130_and_leaves_no_temporary_file(tmp_path, fi
     code, _, err = _run(["score", files / "c.npz", "--out", out, "--bins", "12"])
     _assert_one_error(code, err, 130, "interrupted")
     assert out.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["s.parquet"]
+
+
+def test_sigterm_mid_write_exits_143_and_leaves_no_temporary_file(tmp_path, files, monkeypatch):
+    """SIGTERM used to end the process where it stood, its temporary file left beside the output."""
+    out = tmp_path / "s.parquet"
+    real = atomic._fdopen
+
+    class Terminated:
+        def __init__(self, fd, mode):
+            self._f = real(fd, mode)
+
+        def write(self, b):
+            self._f.write(b[: len(b) // 2])
+            os.kill(os.getpid(), signal.SIGTERM)  # the handler raises here
+            time.sleep(5)  # not reached
+            self._f.write(b[len(b) // 2:])
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self._f.close()
+
+    monkeypatch.setattr(atomic, "_fdopen", Terminated)
+    previous = signal.signal(signal.SIGTERM, gridstats_cli._on_sigterm)  # what main() installs
+    try:
+        code, _, err = _run(["score", files / "c.npz", "--out", out, "--bins", "12"])
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    _assert_one_error(code, err, 143, "interrupted")
+    assert list(tmp_path.iterdir()) == []
