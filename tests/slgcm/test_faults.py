@@ -72,10 +72,16 @@ def _temps(folder: Path) -> list[Path]:
 # --- a kill during a checkpoint save --------------------------------------------------------------------------
 
 _SAVE = textwrap.dedent("""
-    import sys, torch
+    import os, signal, sys, torch
     from lightning.fabric.utilities.cloud_io import _atomic_save
+    import slgcm.atomic
     from slgcm.checkpointing import AtomicCheckpointIO
-    path, which = sys.argv[1], sys.argv[2]
+    path, which, when = sys.argv[1], sys.argv[2], sys.argv[3]
+    kill = lambda *a, **k: os.kill(os.getpid(), signal.SIGKILL)
+    if when == "before_rename":
+        slgcm.atomic.os.replace = kill
+    elif when == "after_rename":
+        slgcm.atomic.fsync_dir = kill
     ckpt = {"value": torch.full((12_000_000,), 2.0)}  # 48 MB: a copy across filesystems takes a while
     (_atomic_save if which == "lightning" else AtomicCheckpointIO().save_checkpoint)(ckpt, path)
 """)
@@ -98,16 +104,22 @@ def _kill_when_written(script_args: list[str], last: Path, tmp_dir: Path) -> Non
         p.wait()
 
 
-@pytest.mark.parametrize("which", ["lightning", "slgcm"])
-def test_kill_during_a_checkpoint_save_on_another_filesystem(tmp_path, which):
+@pytest.mark.parametrize("which,when", [("lightning", "mid_write"), ("slgcm", "mid_write"),
+                                        ("slgcm", "before_rename"), ("slgcm", "after_rename")])
+def test_kill_during_a_checkpoint_save_on_another_filesystem(tmp_path, which, when):
     """Lightning's save wrote in $TMPDIR and copied the file over last.ckpt on another filesystem: killed during
     the copy, last.ckpt was truncated (the issue's 6 of 6). AtomicCheckpointIO writes beside last.ckpt and renames:
-    killed at the same moment, last.ckpt is still the previous checkpoint, whole."""
+    killed as its temporary appears, or just before the rename, last.ckpt is still the previous checkpoint,
+    whole; killed just after the rename, it is the new one, whole."""
     folder = other_filesystem(tmp_path)
     try:
         last = folder / "last.ckpt"
         torch.save({"value": torch.full((4,), 1.0)}, last)
-        _kill_when_written([str(last), which], last, tmp_path)
+        if when == "mid_write":
+            _kill_when_written([str(last), which, when], last, tmp_path)
+        else:
+            subprocess.run([sys.executable, "-c", _SAVE, str(last), which, when], timeout=120,
+                           env=dict(os.environ, TMPDIR=str(tmp_path)))
         try:
             value = torch.load(last, weights_only=True)["value"]
         except Exception:  # noqa: BLE001 - the damage being demonstrated
@@ -116,6 +128,8 @@ def test_kill_during_a_checkpoint_save_on_another_filesystem(tmp_path, which):
             if value is not None and value.numel() == 12_000_000:
                 pytest.skip("the copy finished before the kill landed; nothing shown this time")
             assert value is None  # the fault, reproduced: last.ckpt is neither the old nor the new checkpoint
+        elif when == "after_rename":
+            assert value is not None and value.numel() == 12_000_000 and float(value[-1]) == 2.0
         else:
             assert value is not None and value.tolist() == [1.0, 1.0, 1.0, 1.0]
             assert not [q for q in tmp_path.rglob("*") if q.is_file()]  # nothing in $TMPDIR
@@ -133,30 +147,58 @@ def _metrics(run: Path) -> list[dict]:
     with open(run / "csv" / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
     keep = ("step", "train/loss", "val/loss", "val/pos_err_cm")
-    return sorted(({k: r.get(k, "") for k in keep} for r in rows), key=lambda r: (int(r["step"]), r["val/loss"]))
+    # the rows of one step may come in either order (a resumed run logs a step's learning rate and losses again)
+    return sorted(({k: r.get(k, "") for k in keep} for r in rows), key=lambda r: (int(r["step"]), *r.values()))
 
 
-def test_killed_right_after_a_checkpoint_the_resumed_run_logs_every_row_once(compose_cfg, dataset_parquet, tmp_path,
-                                                                             capsys):
-    """The run folder on /dev/shm; SIGKILL the moment last.ckpt appears (step 10 of 20), then rerun. The resumed
-    run continues from that checkpoint, and its metrics.csv has exactly the rows of an uninterrupted run: none
-    lost (they were flushed before the checkpoint), none doubled. A rerun of the finished run writes nothing."""
+_TRAIN_KILLED = textwrap.dedent("""
+    import os, signal, sys
+    import slgcm.checkpointing as ck
+    import slgcm.module as mod
+    where, step = sys.argv[1].rsplit("_", 1)
+    step = int(step)
+    die = lambda: os.kill(os.getpid(), signal.SIGKILL)
+    if where == "checkpoint":  # the moment last.ckpt of that step is on disk
+        save = ck.AtomicCheckpointIO.save_checkpoint
+        def killing_save(self, checkpoint, path, storage_options=None):
+            save(self, checkpoint, path, storage_options)
+            if os.path.basename(str(path)) == "last.ckpt" and checkpoint["global_step"] == step:
+                die()
+        ck.AtomicCheckpointIO.save_checkpoint = killing_save
+    else:  # as that step's batch starts, between checkpoints
+        start = mod.GridCellModule.on_train_batch_start
+        def killing_start(self, batch, batch_idx):
+            if self.trainer.global_step == step:
+                die()
+            return start(self, batch, batch_idx)
+        mod.GridCellModule.on_train_batch_start = killing_start
+    from slgcm.train import main
+    sys.argv = ["slgcm-train", *sys.argv[2:]]
+    main()
+""")
+
+
+@pytest.mark.parametrize("kill_at,resumes_at", [("checkpoint_10", 10), ("step_15", 10), ("checkpoint_20", 20)])
+def test_killed_training_resumes_and_logs_every_row_once(compose_cfg, dataset_parquet, tmp_path, capsys, kill_at,
+                                                          resumes_at):
+    """SIGKILL at a checkpoint (step 10 of 20), between checkpoints (step 15), and at the final step's checkpoint
+    (before the post-fit validation), the run folder on /dev/shm; then the same command again, and once more.
+    The resumed run continues from the last checkpoint, and its metrics.csv has exactly the rows of an
+    uninterrupted run: none lost, none doubled (before: the checkpoint batch's rows were lost, the learning-rate
+    row at the checkpoint's step doubled, and after a kill at the final step every rerun added a validation row
+    one step early). The third call has nothing to do and writes nothing."""
     folder = other_filesystem(tmp_path)
     try:
         common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.log_every_n_steps=1"]
-        env = dict(os.environ, OMP_NUM_THREADS="1")
         ref = tmp_path / "ref"
         train(compose_cfg(*common, f"paths.output_dir={ref}"))  # the uninterrupted run, in this process
         run = folder / "run"
         last = run / "checkpoints" / "last.ckpt"
-        args = [str(BIN / "slgcm-train"), *common, f"hydra.run.dir={run}"]
-        p = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        while p.poll() is None and not last.exists():
-            time.sleep(0.001)
-        p.kill()
-        p.wait()
-        assert torch.load(last, weights_only=False)["global_step"] == 10
-        # the reruns in this process (what slgcm-train runs, without the 5 s of start-up)
+        killed = subprocess.run([sys.executable, "-c", _TRAIN_KILLED, kill_at, *common, f"hydra.run.dir={run}"],
+                                env=dict(os.environ, OMP_NUM_THREADS="1"), capture_output=True, timeout=300)
+        assert killed.returncode == -signal.SIGKILL
+        assert torch.load(last, weights_only=False)["global_step"] == resumes_at
+        # the reruns in this process (what slgcm-train runs, without its 5 s of start-up)
         train(compose_cfg(*common, f"paths.output_dir={run}", f"ckpt_path={last}"))
         assert torch.load(last, weights_only=False)["global_step"] == 20
         assert _metrics(run) == _metrics(ref)
@@ -171,6 +213,34 @@ def test_killed_right_after_a_checkpoint_the_resumed_run_logs_every_row_once(com
         subprocess.run(["rm", "-rf", str(folder)])
 
 
+def test_sigterm_stops_at_the_end_of_the_batch_and_saves_that_step(compose_cfg, dataset_parquet, tmp_path):
+    """A cluster's preemption: SIGTERM used to end the run at the end of its epoch (thousands of steps away on a
+    large dataset) with status 0, as if finished. Now it stops after the current batch, saves last.ckpt at that
+    step, says so in one line with status 143, and the resumed run logs what the uninterrupted run logs."""
+    common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.log_every_n_steps=1",
+              "trainer.max_steps=200", "trainer.val_check_interval=50"]
+    run = tmp_path / "run"
+    last = run / "checkpoints" / "last.ckpt"
+    p = subprocess.Popen([str(BIN / "slgcm-train"), *common, f"hydra.run.dir={run}",
+                          "callbacks.model_checkpoint.every_n_train_steps=5"],
+                         env=dict(os.environ, OMP_NUM_THREADS="1"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         text=True)
+    while p.poll() is None and not last.exists():
+        time.sleep(0.005)
+    p.send_signal(signal.SIGTERM)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 143, err[-2000:]
+    lines = [x for x in err.splitlines() if x.startswith("slgcm-train: interrupted by SIGTERM at step ")]
+    assert len(lines) == 1 and f"resume with ckpt_path={last}" in lines[0]
+    step = int(lines[0].split("at step ")[1].split(";")[0])
+    assert 5 <= step < 200 and torch.load(last, weights_only=False)["global_step"] == step
+    ref = tmp_path / "ref"
+    train(compose_cfg(*common, f"paths.output_dir={ref}", "callbacks.model_checkpoint.every_n_train_steps=5"))
+    train(compose_cfg(*common, f"paths.output_dir={run}", f"ckpt_path={last}",
+                      "callbacks.model_checkpoint.every_n_train_steps=5"))
+    assert _metrics(run) == _metrics(ref)
+
+
 def test_a_line_cut_by_a_kill_is_dropped_on_resume(tmp_path):
     """A kill during Lightning's append leaves a last line without its newline, its number cut mid-digit."""
     from slgcm.loggers import read_complete_rows
@@ -182,6 +252,25 @@ def test_a_line_cut_by_a_kill_is_dropped_on_resume(tmp_path):
                                          {"epoch": "0", "step": "1", "train/loss": "2.4"}])
     path.write_text("epoch,step,train/loss\n0,0,2.5\n0,1\n")  # a short row
     assert [r["step"] for r in read_complete_rows(path)[1]] == ["0"]
+
+
+def test_stale_temporaries_of_dead_writers_on_this_host_are_swept(tmp_path):
+    """A SIGKILLed writer leaves its temporary; the next writer of that name removes it, but not one of a live
+    process, nor one written by another host sharing the folder (its PIDs mean nothing here)."""
+    from slgcm.atomic import sweep_stale_temps, temp_name
+
+    mine = temp_name(tmp_path / "last.ckpt").name
+    tag = mine.rsplit("-", 1)[1]
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    names = {f".last.ckpt.tmp-{dead}-{tag}": "dead", f".last.ckpt.tmp-{dead}-{tag}.parts": "dead",
+             f".last.ckpt.tmp-{os.getppid()}-{tag}": "alive", f".last.ckpt.tmp-{dead}-00000000": "other host",
+             f".other.ckpt.tmp-{dead}-{tag}": "another file", "last.ckpt": "the checkpoint"}
+    for name in names:
+        (tmp_path / name).mkdir() if name.endswith(".parts") else (tmp_path / name).write_text(names[name])
+    removed = sweep_stale_temps(tmp_path / "last.ckpt")
+    assert sorted(p.name for p in removed) == sorted(n for n, why in names.items() if why == "dead")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(n for n, why in names.items() if why != "dead")
 
 
 # --- full disks -------------------------------------------------------------------------------------------------

@@ -75,7 +75,9 @@ def test_two_point_multirun_sweep(dataset_parquet, tmp_path):
     assert a[0] == b[0] and a[9] != b[9]
 
 
-@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "damaged_shard_unverified", "bad_seed",
+@pytest.mark.faults
+@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "damaged_shard_in_a_worker",
+                                  "damaged_shard_unverified", "bad_seed",
                                   "bad_lr", "not_a_checkpoint", "checkpoint_folder", "unbounded", "unknown_key",
                                   "unknown_preset", "bad_syntax"])
 def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset, tmp_path, case):
@@ -86,6 +88,9 @@ def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset
     args, msg = {
         "damaged_shard": ([f"data.root={damaged}"], "for shard train/train-00001-of-00002.parquet, got "),
         "damaged_shard_unverified": ([f"data.root={damaged}", "data.verify=false"], "expected a readable shard"),
+        # raised in a DataLoader worker, it reached the main process with the worker's traceback in its message
+        "damaged_shard_in_a_worker": ([f"data.root={damaged}", "data.mode=stream", "data.num_workers=1"],
+                                      "for shard train/train-00001-of-00002.parquet, got "),
         "checkpoint_folder": ([f"data.root={dataset_parquet}", f"ckpt_path={tmp_path}"], "which is a folder"),
         # trainer.max_steps=-1 alone ran until the disk was full
         "unbounded": ([f"data.root={dataset_parquet}", "trainer.max_steps=-1"], "expected a bound on training"),
@@ -237,6 +242,7 @@ def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.faults
 def test_ddp_on_two_cpu_processes(dataset_parquet, tmp_path):
     """``trainer=ddp_cpu``: two gloo ranks of one thread each, each on its own part of the data, in bf16-mixed
     where the CPU has bf16 LSTM kernels and in 32-true (one warning line, not one per rank) where it has not."""
@@ -254,6 +260,7 @@ def test_ddp_on_two_cpu_processes(dataset_parquet, tmp_path):
     assert p.stderr.count("needs bf16 LSTM kernels") == (0 if bf16 else 1)
 
 
+@pytest.mark.faults
 def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path, capsys):
     """bf16-mixed trains in bf16 where the CPU has bf16 LSTM kernels; elsewhere it falls back to 32-true with one
     warning line and gives exactly the losses of a 32-true run of the same seed."""
@@ -276,6 +283,7 @@ def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path, cap
         assert losses == fp32
 
 
+@pytest.mark.faults
 def test_bf16_fallback_when_the_probe_says_no(compose_cfg, dataset_parquet, tmp_path, capsys, monkeypatch):
     """The fallback path on every machine: a CPU without bf16 LSTM kernels (the probe patched to say so)."""
     import slgcm.precision
@@ -290,6 +298,7 @@ def test_bf16_fallback_when_the_probe_says_no(compose_cfg, dataset_parquet, tmp_
     assert stored["trainer"]["precision"] == "32-true"
 
 
+@pytest.mark.faults
 def test_the_bf16_probe_agrees_with_the_cpu_flags():
     """An independent reading: CPUs with AVX512-BF16 or AMX run bf16 LSTMs; x86 CPUs without AVX512 do not."""
     try:

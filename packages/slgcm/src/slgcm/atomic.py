@@ -1,7 +1,8 @@
 """Files written whole or not at all: a temporary name in the same folder, fsync, rename, fsync of the folder.
 
-Every file slgcm writes (checkpoints, activation exports, snapshots, evaluation tables and figures, the metrics
-log) goes through :func:`atomic_path`, so a kill or a full disk in the middle of a write leaves the previous file
+Every file slgcm writes (checkpoints, activation exports, snapshots, evaluation tables and figures, every rewrite
+of the metrics log; Lightning appends its rows, and a line cut by a kill is dropped on resume) goes through
+:func:`atomic_path`, so a kill or a full disk in the middle of a write leaves the previous file
 of that name intact and never a truncated one under the final name. The temporary name is in the destination
 folder, never in ``$TMPDIR``: a rename is atomic only within one filesystem, and a move across filesystems (a run
 folder on shared scratch, ``/tmp`` local, the usual cluster layout) is a copy that a kill cuts short.
@@ -14,8 +15,10 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import os
 import shutil
+import socket
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -29,10 +32,15 @@ FULL = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
 _TMP = ".tmp-"
 
 
+def _host_tag() -> str:
+    """Eight hex digits of this host's name: a PID means nothing on another host sharing the folder."""
+    return hashlib.sha1(socket.gethostname().encode()).hexdigest()[:8]
+
+
 def temp_name(path: str | Path) -> Path:
-    """``DIR/.NAME.tmp-PID``: the temporary sibling of ``path`` for this process."""
+    """``DIR/.NAME.tmp-PID-HOST``: the temporary sibling of ``path`` for this process on this host."""
     path = Path(path)
-    return path.with_name(f".{path.name}{_TMP}{os.getpid()}")
+    return path.with_name(f".{path.name}{_TMP}{os.getpid()}-{_host_tag()}")
 
 
 def _pid_alive(pid: int) -> bool:
@@ -46,10 +54,12 @@ def _pid_alive(pid: int) -> bool:
 
 
 def sweep_stale_temps(path: str | Path) -> list[Path]:
-    """Remove temporaries of ``path`` left by killed processes (``.NAME.tmp-PID`` whose PID is gone).
+    """Remove temporaries of ``path`` left by killed processes of this host (``.NAME.tmp-PID-HOST`` whose PID is
+    gone).
 
     A SIGKILL gives a writer no chance to clean up; the next writer of the same name does it. Temporaries of live
-    processes (another writer at work) are left alone. Returns the paths removed.
+    processes (another writer at work) and of other hosts sharing the folder are left alone. Returns the paths
+    removed.
     """
     path = Path(path)
     removed = []
@@ -58,8 +68,8 @@ def sweep_stale_temps(path: str | Path) -> list[Path]:
         for p in path.parent.iterdir():
             if not p.name.startswith(prefix):
                 continue
-            pid = p.name[len(prefix):].split(".")[0]  # .NAME.tmp-PID or .NAME.tmp-PID.parts
-            if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            pid, _, host = p.name[len(prefix):].split(".")[0].partition("-")  # .NAME.tmp-PID-HOST[.parts]
+            if host == _host_tag() and pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
                 with contextlib.suppress(OSError):
                     if p.is_dir():
                         shutil.rmtree(p)
@@ -115,12 +125,14 @@ def _free_bytes(path: str | Path) -> int | None:
 
 def storage_error(path: str | Path, exc: OSError | None = None) -> StorageError:
     """The one-line error for a write to ``path`` that ran out of space (or failed with ``exc``)."""
-    free = _free_bytes(Path(path).parent)
-    where = f"the filesystem at {mount_point(Path(path).parent)}"
+    folder = Path(path) if Path(path).is_dir() else Path(path).parent
+    free = _free_bytes(folder)
+    where = f"the filesystem at {mount_point(folder)}"
     room = f" ({free / 1e6:.1f} MB free)" if free is not None else ""
+    target = f"in {path}" if Path(path).is_dir() else str(path)
     if exc is None or exc.errno in FULL:
-        return StorageError(f"expected room to write {path}, got no space left on {where}{room}; free space there "
-                            "or write to another disk, then rerun (finished files are kept)")
+        return StorageError(f"expected room to write {target}, got no space left on {where}{room}; free space "
+                            "there or write to another disk, then rerun (finished files are kept)")
     return StorageError(f"expected to write {path}, got {exc.strerror or exc} on {where}; check the folder's "
                         "permissions and the disk, then rerun")
 

@@ -11,12 +11,15 @@ at every moment ``last.ckpt`` is either the previous checkpoint or the new one, 
 previous checkpoint intact and raises :class:`~slgcm.errors.StorageError` (one line naming the filesystem).
 
 :class:`StepCheckpoint` makes the metrics log agree with every checkpoint. Lightning's ``ModelCheckpoint`` saves
-at the end of the training batch, before that batch's row and the validation after it are logged, and the CSV
-logger keeps rows in memory between flushes: a kill right after a checkpoint lost those rows for good, since the
-resumed run starts after them. :class:`StepCheckpoint` saves a step that is followed by a validation at the end
-of that validation, and flushes the loggers first, so every row up to the checkpoint's step is on disk before the
-checkpoint is; a resumed run drops the rows after its checkpoint's step (:mod:`slgcm.loggers`) and logs them
-again, so none is lost and none doubled.
+at the end of the training batch, before that batch's rows (its training losses, and the validation that follows
+it) are logged: a kill right after a checkpoint lost those rows for good, since the resumed run starts after them.
+:class:`StepCheckpoint` saves a step that is followed by a validation (the default: checkpoints every
+``val_check_interval`` steps) at the end of that validation, and has the loggers write what they hold first, so
+every row up to the checkpoint's step is on disk before the checkpoint is; a resumed run drops the rows after its
+checkpoint's step (:mod:`slgcm.loggers`) and logs them again, so none is lost and none doubled. A step saved
+without a validation after it (``trainer.limit_val_batches=0``, or ``every_n_train_steps`` that
+``val_check_interval`` does not divide) is saved as Lightning does, and a kill right after it can still lose that
+one batch's training row.
 """
 
 from __future__ import annotations
@@ -24,12 +27,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
 from slgcm.atomic import atomic_path
 
-__all__ = ["AtomicCheckpointIO", "StepCheckpoint"]
+__all__ = ["AtomicCheckpointIO", "StepCheckpoint", "StopOnSigterm"]
 
 
 class AtomicCheckpointIO(TorchCheckpointIO):
@@ -89,3 +92,20 @@ class StepCheckpoint(ModelCheckpoint):
     def on_save_checkpoint(self, trainer, pl_module, checkpoint) -> None:
         for logger in trainer.loggers:
             logger.save()
+
+
+class StopOnSigterm(Callback):
+    """Stop training before the next batch once SIGTERM has arrived (a cluster's preemption notice).
+
+    In one process Lightning only records the signal and raises at the end of the epoch, which is thousands of
+    steps away with a large dataset, beyond any grace period. This raises Lightning's ``SIGTERMException`` as the
+    next batch starts, when the previous one is wholly done and logged; ``slgcm-train`` then saves ``last.ckpt``
+    at that step. (Setting ``trainer.should_stop`` instead would run a validation first.) Under DDP Lightning
+    already stops every rank at the next batch, so this does nothing there.
+    """
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        if trainer.received_sigterm and trainer.world_size == 1:
+            from lightning.pytorch.utilities.exceptions import SIGTERMException
+
+            raise SIGTERMException()

@@ -29,21 +29,26 @@ VERIFY = typer.Option("--verify/--no-verify", help="check each shard's sha256 ag
                       "reading it (values are checked either way: finite, positions inside the arena)")
 
 
-def error_line(exc: BaseException) -> tuple[str, int]:
-    """The one-line message and exit status of an error: ``exc.exit_code`` for slgcm's, 1 for OSError."""
+def error_line(exc: BaseException, out: Path | None = None) -> tuple[str, int]:
+    """The one-line message and exit status of an error: ``exc.exit_code`` for slgcm's, 1 for OSError.
+
+    ``out``, the command's output, names the disk of a full-disk error that does not name its file.
+    """
+    from slgcm.train import one_line
+
     if isinstance(exc, SlgcmError):
-        return str(exc), exc.exit_code
+        return one_line(exc), exc.exit_code
     from slgcm.atomic import FULL, storage_error
 
     if isinstance(exc, OSError) and exc.errno in FULL:
-        return str(storage_error(exc.filename or ".", exc)), 1
+        return str(storage_error(exc.filename or out or ".", exc)), 1
     if isinstance(exc, OSError):
         return f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), 1
     return f"{type(exc).__name__}: {exc}", 1
 
 
-def _fail(prog: str, exc: Exception) -> None:
-    message, code = error_line(exc)
+def _fail(prog: str, exc: Exception, out: Path | None = None) -> None:
+    message, code = error_line(exc, out)
     print(f"{prog}: error: {message}", file=sys.stderr)
     raise typer.Exit(code)
 
@@ -70,7 +75,7 @@ def export(
                                   max_trajectories=max_trajectories, target_null=target_null, null_seed=null_seed,
                                   verify=verify)
     except (SlgcmError, OSError) as exc:
-        _fail("slgcm-export", exc)
+        _fail("slgcm-export", exc, out)
     print(path)
 
 
@@ -105,7 +110,7 @@ def evaluate(
         log = metrics or metrics_beside(ckpt)
         curves = plot_training_curves(read_metrics(log), out / "training_curves.png") if log else None
     except (SlgcmError, OSError) as exc:
-        _fail("slgcm-eval", exc)
+        _fail("slgcm-eval", exc, out)
     T = len(result.pos_err_cm)
     print(f"{'step':>6} {'pos_err_cm':>11} {'hd_err_deg':>11}")
     for t in sorted({0, *range(9, T, max(1, T // 10)), T - 1}):
@@ -121,8 +126,8 @@ def _stop_on_signals(prog: str) -> None:
     """SIGINT and SIGTERM unwind the program (so writers remove their temporaries) after one line on stderr."""
 
     def handler(signum, frame):
-        print(f"{prog}: interrupted by {signal.Signals(signum).name}; nothing was written under the final name; "
-              "rerun the same command", file=sys.stderr)
+        print(f"{prog}: interrupted by {signal.Signals(signum).name}; no file was left half-written; rerun the "
+              "same command", file=sys.stderr)
         raise SystemExit(128 + signum)
 
     signal.signal(signal.SIGTERM, handler)
@@ -130,9 +135,14 @@ def _stop_on_signals(prog: str) -> None:
 
 
 def run_app(app: typer.Typer, prog: str) -> None:
-    """Run a typer app with the signal handling above."""
+    """Run a typer app with the signal handling above; no writer outlives it unfinished."""
+    from slgcm.writers import abort_open_writers
+
     _stop_on_signals(prog)
-    app(prog_name=prog)
+    try:
+        app(prog_name=prog)
+    finally:
+        abort_open_writers()
 
 
 def export_main() -> None:

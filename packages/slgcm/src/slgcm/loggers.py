@@ -60,11 +60,12 @@ def logged_row(path: str | Path, step: int, prefix: str) -> dict[str, str] | Non
 def _keep(row: dict[str, str], before: int) -> bool:
     """Whether a row of the earlier run stays: steps before the resumed one, and at that step the evaluation that
     ran after the earlier fit (``validate_after_fit`` logs at the checkpoint's own step; rows logged during fit sit
-    at the step before the weights they saw), which the resumed run does not repeat."""
+    at the step before the weights they saw), which the resumed run does not repeat. Other rows at that step
+    (the learning rate, logged as its batch starts) are logged again by the resumed run."""
     step = _step(row)  # (NaN compares False: rows without a step go)
     if step < before:
         return True
-    return step == before and not any(v for k, v in row.items() if k and k.startswith("train/"))
+    return step == before and any(v for k, v in row.items() if k and k.startswith("val/"))
 
 
 class _KeepingWriter(ExperimentWriter):

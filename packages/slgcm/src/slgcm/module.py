@@ -48,6 +48,18 @@ class NonFiniteWatch:
         )
 
 
+def sync_logging_step(trainer) -> None:
+    """Set Lightning's count of logged optimiser steps from ``global_step`` (one optimiser: they are equal).
+
+    Lightning's restore from a checkpoint saved after a validation leaves that count one off (it assumes the save
+    came before its increment), so the rows of a resumed run would be logged one step late; see
+    :meth:`GridCellModule.on_train_batch_start`.
+    """
+    loop = trainer.fit_loop.epoch_loop
+    if hasattr(loop, "_batches_that_stepped"):
+        loop._batches_that_stepped = trainer.global_step
+
+
 class GridCellModule(L.LightningModule):
     """Train a :class:`~slgcm.model.GridCellNet` on place- and head-direction-cell targets.
 
@@ -158,9 +170,8 @@ class GridCellModule(L.LightningModule):
         # increment): every row of a resumed run was then one step late, and no train row was written at all
         # (they are logged when (step + 1) % log_every_n_steps == 0, Lightning writes when its count + 1 is).
         # With one optimiser the count is global_step, so it is set from it.
-        loop = self._trainer.fit_loop.epoch_loop if self._trainer is not None else None
-        if loop is not None and hasattr(loop, "_batches_that_stepped"):
-            loop._batches_that_stepped = self._trainer.global_step
+        if self._trainer is not None:
+            sync_logging_step(self._trainer)
 
     def training_step(self, batch, batch_idx):
         terms = self.losses(batch, self.features(batch).readout_input)

@@ -15,8 +15,9 @@ import functools
 
 __all__ = ["BF16_PRECISIONS", "cpu_bf16_lstm_supported", "runs_on_cpu", "resolve_precision"]
 
-#: Lightning precision values that compute in bfloat16.
-BF16_PRECISIONS = ("bf16-mixed", "bf16-true", "bf16")
+#: Lightning precision values that run the LSTM under bf16 autocast ("bf16" is Lightning's alias of bf16-mixed).
+#: ``bf16-true`` casts the weights instead, which oneDNN runs on AVX2 too, so it is left alone.
+BF16_PRECISIONS = ("bf16-mixed", "bf16")
 
 
 @functools.cache
@@ -39,7 +40,15 @@ def cpu_bf16_lstm_supported() -> bool:
 
 
 def runs_on_cpu(accelerator) -> bool:
-    """Whether Lightning's ``accelerator`` setting trains on the CPU here (``auto`` without a GPU included)."""
+    """Whether Lightning's ``accelerator`` setting trains on the CPU here (``auto`` without a GPU included).
+
+    ``accelerator`` is a name or a Lightning ``Accelerator`` instance. ``auto`` on a machine without CUDA or MPS
+    counts as the CPU (TPU and HPU hosts, which Lightning would also pick, are not told apart here).
+    """
+    if not isinstance(accelerator, str | None):
+        from lightning.pytorch.accelerators import CPUAccelerator
+
+        return isinstance(accelerator, CPUAccelerator)
     name = str(accelerator or "auto").lower()
     if name == "cpu":
         return True

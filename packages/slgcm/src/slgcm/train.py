@@ -7,6 +7,7 @@ a copy as ``slgcm/configs``); the repository's ``configs/`` for an editable inst
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -138,8 +139,10 @@ def train(cfg: DictConfig) -> float | None:
     from hydra.utils import instantiate
 
     from slgcm.build import build_module
-    from slgcm.checkpointing import AtomicCheckpointIO
-    from slgcm.loggers import ResumableCSVLogger
+    from slgcm.callbacks import SyncLoggingStep
+    from slgcm.checkpointing import AtomicCheckpointIO, StopOnSigterm
+    from slgcm.loggers import ResumableCSVLogger, logged_row
+    from slgcm.module import sync_logging_step
     from slgcm.runtime import tune_process
 
     # before any tensor work, so that torch's worker threads inherit the flush-to-zero mode (slgcm.runtime)
@@ -176,42 +179,71 @@ def train(cfg: DictConfig) -> float | None:
         done = _finished_run(cfg, resume_step, csv_logs)
         if done is not None:
             return done[0]
-    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False,
+    trainer = instantiate(cfg.trainer, callbacks=[SyncLoggingStep(), *callbacks, StopOnSigterm()],
+                          logger=loggers or False,
                           plugins=[AtomicCheckpointIO()])
     for lg in loggers:
         lg.log_hyperparams(run_config)
     torch.set_float32_matmul_precision("high")
-    _fit(trainer, module, datamodule, cfg.get("ckpt_path"))
     ckpt_cb = trainer.checkpoint_callback
+    last = Path(ckpt_cb.dirpath) / "last.ckpt" if ckpt_cb is not None and ckpt_cb.dirpath else None
+    with _reported_interruptions(trainer, last):
+        trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
     trained = trainer.global_step != resume_step or not cfg.get("ckpt_path")
-    if trained and ckpt_cb is not None and ckpt_cb.dirpath:
+    if trained and last is not None:
         # ModelCheckpoint only saves at its own intervals; a run that stops between them must still be resumable.
-        trainer.save_checkpoint(Path(ckpt_cb.dirpath) / "last.ckpt")
-    if cfg.get("validate_after_fit") and trainer.limit_val_batches:
-        trainer.validate(module, datamodule=datamodule, verbose=False)
+        trainer.save_checkpoint(last)
+    if not trained:
+        # A rerun with nothing left to train (stopped by max_epochs or max_time, or resumed from the checkpoint of
+        # the final validation): Lightning's restore leaves its logging count one short there, and the evaluation
+        # of the earlier run is in the log already unless that run was stopped before it.
+        sync_logging_step(trainer)
+    row = [logged_row(lg.metrics_path, trainer.global_step, "val/") for lg in csv_logs]
+    if cfg.get("validate_after_fit") and trainer.limit_val_batches and (trained or not all(row)):
+        with _reported_interruptions(trainer, None):
+            trainer.validate(module, datamodule=datamodule, verbose=False)
+        row = []
     metric = trainer.callback_metrics.get(cfg.get("optimized_metric"))
+    if metric is None and row and row[0]:
+        return _metric(row[0], cfg)
     return None if metric is None else float(metric)
 
 
-def _fit(trainer, module, datamodule, ckpt_path) -> None:
-    """``trainer.fit``, with SIGTERM and Ctrl-C reported in one line and exit status 143 and 130.
+@contextlib.contextmanager
+def _reported_interruptions(trainer, last: Path | None):
+    """SIGTERM and Ctrl-C during ``trainer.fit`` or ``validate``: one line, status 143 or 130, never status 0.
 
-    Lightning stops at the end of the current batch either way; its SIGTERM exit would otherwise be status 0, as
-    if the run had finished.
+    SIGTERM (a cluster's preemption) stops training at the end of the current batch (:class:`StopOnSigterm`);
+    ``last`` is then saved at that step, so the resumed run loses nothing. Ctrl-C stops wherever it lands; the run
+    resumes from the last checkpoint written before it. Lightning's own exits were status 0 after SIGTERM and 1
+    after Ctrl-C, without a word.
     """
     from lightning.pytorch.utilities.exceptions import SIGTERMException
 
     try:
-        trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
+        yield
     except SystemExit as exc:
-        if not (isinstance(exc, SIGTERMException) or trainer.interrupted):
+        sigterm = isinstance(exc, SIGTERMException) or bool(trainer.received_sigterm)
+        if not (sigterm or trainer.interrupted):
             raise
-        cb = trainer.checkpoint_callback
-        last = Path(cb.dirpath) / "last.ckpt" if cb is not None and cb.dirpath else None
-        hint = f"; resume with ckpt_path={last}" if last is not None and last.is_file() else ""
-        name = "SIGTERM" if isinstance(exc, SIGTERMException) else "SIGINT"
+        hint = ""
+        if sigterm and last is not None and trainer.world_size == 1:
+            # (under DDP the ranks' process group is gone by now: the last periodic checkpoint stands)
+            with contextlib.suppress(Exception):
+                trainer.save_checkpoint(last)
+        if last is not None and last.is_file():
+            hint = f"; resume with ckpt_path={last}"
+        name = "SIGTERM" if sigterm else "SIGINT"
         print(f"slgcm-train: interrupted by {name} at step {trainer.global_step}{hint}", file=sys.stderr)
-        sys.exit(143 if name == "SIGTERM" else 130)
+        sys.exit(143 if sigterm else 130)
+
+
+def _metric(row: dict, cfg: DictConfig) -> float | None:
+    value = row.get(cfg.get("optimized_metric") or "")
+    try:
+        return float(value) if value not in (None, "") else None
+    except ValueError:
+        return None
 
 
 def _finished_run(cfg: DictConfig, step: int, csv_logs) -> tuple[float | None] | None:
@@ -231,16 +263,26 @@ def _finished_run(cfg: DictConfig, step: int, csv_logs) -> tuple[float | None] |
         row = rows[0] if rows else None
     print(f"slgcm-train: the run in {cfg.ckpt_path} finished at step {step} (trainer.max_steps="
           f"{cfg.trainer.max_steps}); nothing to do. Raise trainer.max_steps to train further.", file=sys.stderr)
-    value = (row or {}).get(cfg.get("optimized_metric") or "")
-    try:
-        return (float(value),) if value not in (None, "") else (None,)
-    except ValueError:
-        return (None,)
+    return (_metric(row, cfg) if row else None,)
+
+
+def one_line(message: object) -> str:
+    """An error message on one line. An error raised in a DataLoader worker reaches the main process as "Caught
+    X in DataLoader worker process N." plus the worker's whole traceback; its last line is the message."""
+    text = str(message)
+    if "Original Traceback" in text:
+        last = [ln for ln in text.splitlines() if ln.strip()][-1]
+        text = last.split(": ", 1)[1] if last.split(": ", 1)[0].rsplit(".", 1)[-1].endswith("Error") else last
+    return " ".join(text.split())
 
 
 def _task(cfg: DictConfig) -> float | None:
     try:
         return train(cfg)
+    except KeyboardInterrupt:  # before or between Lightning's own handling
+        print("slgcm-train: interrupted by SIGINT; rerun with ckpt_path=RUN/checkpoints/last.ckpt to resume",
+              file=sys.stderr)
+        sys.exit(130)
     except Exception as exc:
         from hydra.errors import InstantiationException
 
@@ -252,13 +294,17 @@ def _task(cfg: DictConfig) -> float | None:
         if cause is None and isinstance(exc, OSError):
             from slgcm.atomic import FULL, storage_error
 
-            cause = storage_error(exc.filename or ".", exc) if exc.errno in FULL else (
+            where = exc.filename
+            if where is None:  # fsspec's and torch's writes do not say which file: name the run's folder
+                with contextlib.suppress(Exception):
+                    where = OmegaConf.select(cfg, "paths.output_dir")
+            cause = storage_error(where or ".", exc) if exc.errno in FULL else (
                 f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "))
             print(f"slgcm-train: error: {cause}", file=sys.stderr)
             sys.exit(1)
         if cause is None:
             raise
-        print(f"slgcm-train: error: {cause}", file=sys.stderr)
+        print(f"slgcm-train: error: {one_line(cause)}", file=sys.stderr)
         sys.exit(getattr(cause, "exit_code", 2))
 
 

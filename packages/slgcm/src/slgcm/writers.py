@@ -36,9 +36,22 @@ from slgcm.atomic import (
 )
 from slgcm.errors import ConfigError, StorageError
 
-__all__ = ["ActivationWriter", "open_writer", "FORMATS", "expected_bytes"]
+__all__ = ["ActivationWriter", "open_writer", "FORMATS", "expected_bytes", "abort_open_writers"]
 
 FORMATS = (".h5", ".npz", ".parquet")
+_OPEN: set = set()  # writers not yet closed or aborted, for abort_open_writers
+
+
+def abort_open_writers() -> int:
+    """Abort every writer of this process that is neither closed nor aborted; return how many.
+
+    The command-line tools call this on their way out, so that a signal landing where no ``with`` block holds the
+    writer yet (between its construction and the caller's ``with``) still leaves no temporary behind.
+    """
+    writers = list(_OPEN)
+    for w in writers:
+        w.abort()
+    return len(writers)
 def _disk_full(exc: BaseException) -> bool:
     if isinstance(exc, OSError) and exc.errno in FULL:
         return True
@@ -59,10 +72,11 @@ class ActivationWriter:
 
     def __init__(self, out: Path, n: int, shapes: dict[str, tuple[int, ...]], meta: dict):
         self.out, self.n, self.shapes, self.meta = Path(out), int(n), shapes, meta
-        sweep_stale_temps(self.out)  # left by a killed export of the same name
         self.tmp = temp_name(self.out)
         self.done = 0
         self.closed = False
+        _OPEN.add(self)
+        sweep_stale_temps(self.out)  # left by a killed export of the same name
         if self.room_factor:
             check_free_space(self.out, self.room_factor * expected_bytes(self.n, shapes) + 2**20)
 
@@ -82,16 +96,18 @@ class ActivationWriter:
             fsync_file(self.tmp)
             os.replace(self.tmp, self.out)
         self.closed = True
+        _OPEN.discard(self)
         fsync_dir(self.out.parent)
         return self.out
 
     def abort(self) -> None:
+        _OPEN.discard(self)
         if self.closed:  # already complete under its final name: nothing to undo
             return
         self.closed = True
         try:
             self._close()
-        except (OSError, RuntimeError):
+        except (OSError, RuntimeError, AttributeError):  # AttributeError: interrupted in the constructor
             pass  # the error that made us abort is the one to report
         finally:
             self._remove_temps()
@@ -111,6 +127,7 @@ class ActivationWriter:
             if not _disk_full(exc):
                 raise
             self.closed = True
+            _OPEN.discard(self)
             self._remove_temps()
             raise storage_error(self.out) from None
 
@@ -204,7 +221,7 @@ class _NpzWriter(ActivationWriter):
 
     def _remove_temps(self) -> None:
         super()._remove_temps()
-        shutil.rmtree(self.dir, ignore_errors=True)
+        shutil.rmtree(self.tmp.with_name(self.tmp.name + ".parts"), ignore_errors=True)
 
 
 class _ParquetWriter(ActivationWriter):
@@ -242,6 +259,12 @@ class _ParquetWriter(ActivationWriter):
             self.w = None
 
 
+def abort_open_writers_of(out: Path) -> None:
+    """Abort the unfinished writers of ``out`` (one interrupted in its constructor is registered already)."""
+    for w in [w for w in _OPEN if w.out == Path(out)]:
+        w.abort()
+
+
 def open_writer(out: str | Path, n: int, shapes: dict[str, tuple[int, ...]], meta: dict) -> ActivationWriter:
     """A streaming writer chosen by the suffix of ``out`` (``.h5``, ``.npz`` or ``.parquet``).
 
@@ -265,9 +288,7 @@ def open_writer(out: str | Path, n: int, shapes: dict[str, tuple[int, ...]], met
             return cls(out, n, shapes, meta)
         except BaseException:
             # a signal or an error inside the constructor: the writer never existed for the caller to abort
-            tmp = temp_name(out)
-            shutil.rmtree(tmp.with_name(tmp.name + ".parts"), ignore_errors=True)
-            tmp.unlink(missing_ok=True)
+            abort_open_writers_of(out)
             raise
     except OSError as exc:
         if exc.errno in FULL:
