@@ -76,10 +76,28 @@ def test_two_point_multirun_sweep(dataset_parquet, tmp_path):
 
 
 @pytest.mark.faults
-@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "damaged_shard_in_a_worker",
-                                  "damaged_shard_unverified", "bad_seed",
-                                  "bad_lr", "not_a_checkpoint", "checkpoint_folder", "unbounded", "unknown_key",
-                                  "unknown_preset", "bad_syntax"])
+@pytest.mark.parametrize("overrides,error,msg", [
+    (["data.verify=false"], "DatasetError", "expected a readable shard"),
+    (["ckpt_path={tmp}"], "ConfigError", "which is a folder"),
+    # trainer.max_steps=-1 alone ran until the disk was full
+    (["trainer.max_steps=-1"], "ConfigError", "expected a bound on training, got trainer.max_steps=-1"),
+], ids=["damaged_shard_unverified", "checkpoint_folder", "unbounded"])
+def test_bad_input_is_a_typed_error_before_training(compose_cfg, make_dataset, tmp_path, overrides, error, msg):
+    """The same path as the console script's (its one line and status 2 come from the error's type), in process."""
+    import slgcm.errors
+
+    damaged = make_dataset("damaged")
+    (damaged / "train" / "train-00001-of-00002.parquet").write_bytes(b"junk" * 64)
+    cfg = compose_cfg("experiment=smoke", f"data.root={damaged}", *FAST, *(o.format(tmp=tmp_path) for o in overrides))
+    with pytest.raises(getattr(slgcm.errors, error), match=msg) as info:
+        train(cfg)
+    assert info.value.exit_code == 2 and "\n" not in str(info.value)
+    assert not (tmp_path / "run" / "checkpoints").exists()
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize("case", ["missing_data", "no_gpu", "damaged_shard", "damaged_shard_in_a_worker", "bad_seed",
+                                  "bad_lr", "not_a_checkpoint", "unknown_key", "unknown_preset", "bad_syntax"])
 def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset, tmp_path, case):
     if case == "no_gpu" and torch.cuda.is_available():
         pytest.skip("a GPU is present")
@@ -87,13 +105,10 @@ def test_bad_input_gives_one_line_and_nonzero_exit(dataset_parquet, make_dataset
     (damaged / "train" / "train-00001-of-00002.parquet").write_bytes(b"junk" * 64)
     args, msg = {
         "damaged_shard": ([f"data.root={damaged}"], "for shard train/train-00001-of-00002.parquet, got "),
-        "damaged_shard_unverified": ([f"data.root={damaged}", "data.verify=false"], "expected a readable shard"),
         # raised in a DataLoader worker, it reached the main process with the worker's traceback in its message
         "damaged_shard_in_a_worker": ([f"data.root={damaged}", "data.mode=stream", "data.num_workers=1"],
                                       "for shard train/train-00001-of-00002.parquet, got "),
-        "checkpoint_folder": ([f"data.root={dataset_parquet}", f"ckpt_path={tmp_path}"], "which is a folder"),
-        # trainer.max_steps=-1 alone ran until the disk was full
-        "unbounded": ([f"data.root={dataset_parquet}", "trainer.max_steps=-1"], "expected a bound on training"),
+
         # these three ended in tracebacks (int('abc'), torch's "Invalid learning rate", Lightning's torch.load)
         "bad_seed": ([f"data.root={dataset_parquet}", "seed=abc"], "expected an integer seed"),
         "bad_lr": ([f"data.root={dataset_parquet}", "optim.lr=-1"], "Invalid learning rate"),

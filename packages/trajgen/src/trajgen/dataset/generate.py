@@ -8,6 +8,7 @@ folder, saving the config and writing the manifest.
 
 from __future__ import annotations
 
+import atexit
 from collections.abc import Callable
 from pathlib import Path
 
@@ -55,6 +56,14 @@ __all__ = [
 
 
 _WORKER_BACKEND: dict = {}  # one physics world per process, reused across its shards
+
+
+@atexit.register
+def _close_backends() -> None:
+    # before the interpreter tears its modules down: a pybullet client closed later printed "Exception ignored"
+    for backend in _WORKER_BACKEND.values():
+        backend.close()
+    _WORKER_BACKEND.clear()
 
 
 def _backend_for(cfg: GenerationConfig, n: int):
