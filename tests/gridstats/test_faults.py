@@ -412,19 +412,18 @@ def test_unwritable_folder_is_a_runtime_failure(tmp_path, files, monkeypatch):
         assert list(disk.iterdir()) == []
 
 
-def test_interrupt_mid_write_exits_130_and_leaves_no_temporary_file(tmp_path, files, monkeypatch):
-    out = tmp_path / "s.parquet"
-    assert _run(["score", files / "a.npz", "--out", out])[0] == 0
-    before = out.read_bytes()
+def _cut_short_by(interrupt):
+    """A stand-in for the writer's file whose first write stores half its bytes, then calls ``interrupt()``."""
     real = atomic._fdopen
 
-    class Interrupted:
+    class CutShort:
         def __init__(self, fd, mode):
             self._f = real(fd, mode)
 
         def write(self, b):
             self._f.write(b[: len(b) // 2])
-            raise KeyboardInterrupt
+            interrupt()
+            self._f.write(b[len(b) // 2:])  # not reached
 
         def __enter__(self):
             return self
@@ -432,7 +431,23 @@ def test_interrupt_mid_write_exits_130_and_leaves_no_temporary_file(tmp_path, fi
         def __exit__(self, *exc):
             self._f.close()
 
-    monkeypatch.setattr(atomic, "_fdopen", Interrupted)
+    return CutShort
+
+
+def _ctrl_c():
+    raise KeyboardInterrupt
+
+
+def _sigterm():
+    os.kill(os.getpid(), signal.SIGTERM)  # the handler main() installs raises here
+    time.sleep(5)  # not reached
+
+
+def test_interrupt_mid_write_exits_130_and_leaves_no_temporary_file(tmp_path, files, monkeypatch):
+    out = tmp_path / "s.parquet"
+    assert _run(["score", files / "a.npz", "--out", out])[0] == 0
+    before = out.read_bytes()
+    monkeypatch.setattr(atomic, "_fdopen", _cut_short_by(_ctrl_c))
     code, _, err = _run(["score", files / "c.npz", "--out", out, "--bins", "12"])
     _assert_one_error(code, err, 130, "interrupted")
     assert out.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["s.parquet"]
@@ -441,25 +456,7 @@ def test_interrupt_mid_write_exits_130_and_leaves_no_temporary_file(tmp_path, fi
 def test_sigterm_mid_write_exits_143_and_leaves_no_temporary_file(tmp_path, files, monkeypatch):
     """SIGTERM used to end the process where it stood, its temporary file left beside the output."""
     out = tmp_path / "s.parquet"
-    real = atomic._fdopen
-
-    class Terminated:
-        def __init__(self, fd, mode):
-            self._f = real(fd, mode)
-
-        def write(self, b):
-            self._f.write(b[: len(b) // 2])
-            os.kill(os.getpid(), signal.SIGTERM)  # the handler raises here
-            time.sleep(5)  # not reached
-            self._f.write(b[len(b) // 2:])
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            self._f.close()
-
-    monkeypatch.setattr(atomic, "_fdopen", Terminated)
+    monkeypatch.setattr(atomic, "_fdopen", _cut_short_by(_sigterm))
     previous = signal.signal(signal.SIGTERM, gridstats_cli._on_sigterm)  # what main() installs
     try:
         code, _, err = _run(["score", files / "c.npz", "--out", out, "--bins", "12"])
