@@ -24,8 +24,8 @@ from pathlib import Path
 
 from slgcm.errors import StorageError
 
-__all__ = ["atomic_path", "temp_name", "sweep_stale_temps", "check_free_space", "storage_error", "mount_point",
-           "fsync_dir"]
+__all__ = ["atomic_path", "commit", "remove", "temp_name", "sweep_stale_temps", "check_free_space",
+           "storage_error", "mount_point", "fsync_dir", "save_figure"]
 
 #: errno values that mean "the filesystem is full" (space or quota)
 FULL = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
@@ -70,12 +70,8 @@ def sweep_stale_temps(path: str | Path) -> list[Path]:
                 continue
             pid, _, host = p.name[len(prefix):].split(".")[0].partition("-")  # .NAME.tmp-PID-HOST[.parts]
             if host == _host_tag() and pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
-                with contextlib.suppress(OSError):
-                    if p.is_dir():
-                        shutil.rmtree(p)
-                    else:
-                        p.unlink()
-                    removed.append(p)
+                remove(p)
+                removed.append(p)
     return removed
 
 
@@ -102,39 +98,40 @@ def fsync_file(path: str | Path) -> None:
         os.close(fd)
 
 
-def mount_point(path: str | Path) -> Path:
-    """The mount point of the filesystem holding ``path`` (or its nearest existing parent)."""
+def _existing(path: str | Path) -> Path:
+    """``path``, or its nearest parent that exists (a file about to be written)."""
     p = Path(path).resolve()
     while not p.exists() and p != p.parent:
         p = p.parent
+    return p
+
+
+def mount_point(path: str | Path) -> Path:
+    """The mount point of the filesystem holding ``path`` (or its nearest existing parent)."""
+    p = _existing(path)
     while not os.path.ismount(p) and p != p.parent:
         p = p.parent
     return p
 
 
 def _free_bytes(path: str | Path) -> int | None:
-    p = Path(path)
-    while not p.exists() and p != p.parent:
-        p = p.parent
     try:
-        st = os.statvfs(p)
+        st = os.statvfs(_existing(path))
     except (OSError, AttributeError):
         return None
     return st.f_bavail * st.f_frsize
 
 
-def storage_error(path: str | Path, exc: OSError | None = None) -> StorageError:
-    """The one-line error for a write to ``path`` that ran out of space (or failed with ``exc``)."""
+def storage_error(path: str | Path) -> StorageError:
+    """The one-line error for a write to ``path`` (a file, or a folder when the file is not known) that ran out of
+    space, naming the filesystem and its free space."""
     folder = Path(path) if Path(path).is_dir() else Path(path).parent
     free = _free_bytes(folder)
-    where = f"the filesystem at {mount_point(folder)}"
     room = f" ({free / 1e6:.1f} MB free)" if free is not None else ""
     target = f"in {path}" if Path(path).is_dir() else str(path)
-    if exc is None or exc.errno in FULL:
-        return StorageError(f"expected room to write {target}, got no space left on {where}{room}; free space "
-                            "there or write to another disk, then rerun (finished files are kept)")
-    return StorageError(f"expected to write {path}, got {exc.strerror or exc} on {where}; check the folder's "
-                        "permissions and the disk, then rerun")
+    return StorageError(f"expected room to write {target}, got no space left on the filesystem at "
+                        f"{mount_point(folder)}{room}; free space there or write to another disk, then rerun "
+                        "(finished files are kept)")
 
 
 def check_free_space(path: str | Path, n_bytes: float, *, margin: float = 1.05) -> None:
@@ -165,22 +162,42 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp = temp_name(path)
     try:
         yield tmp
-        fsync_file(tmp)
-        os.replace(tmp, path)
+        commit(tmp, path)
     except OSError as exc:
-        _remove(tmp)
+        remove(tmp)
         if exc.errno in FULL:
-            raise storage_error(path, exc) from None
+            raise storage_error(path) from None
         raise
     except BaseException:
-        _remove(tmp)
+        remove(tmp)
         raise
-    fsync_dir(path.parent)
 
 
-def _remove(tmp: Path) -> None:
+def commit(tmp: str | Path, path: str | Path) -> None:
+    """Flush the finished temporary ``tmp`` to disk, rename it to ``path`` and flush their folder."""
+    fsync_file(tmp)
+    os.replace(tmp, path)
+    fsync_dir(Path(path).parent)
+
+
+def remove(path: str | Path) -> None:
+    """Remove a temporary file or folder, if it is there."""
+    path = Path(path)
     with contextlib.suppress(OSError):
-        if tmp.is_dir():
-            shutil.rmtree(tmp)
+        if path.is_dir():
+            shutil.rmtree(path)
         else:
-            tmp.unlink()
+            path.unlink()
+
+
+def save_figure(fig, path: str | Path, *, dpi: int = 100) -> Path:
+    """Save a matplotlib figure atomically (format from the suffix of ``path``) and close it, also on failure."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
+    return path

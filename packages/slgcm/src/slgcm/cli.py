@@ -14,7 +14,7 @@ from typing import Annotated
 
 import typer
 
-from slgcm.errors import ConfigError, SlgcmError
+from slgcm.errors import ConfigError, SlgcmError, error_line
 
 __all__ = ["export_app", "eval_app", "export_main", "eval_main", "EXIT_STATUS"]
 
@@ -27,24 +27,6 @@ export_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, e
 eval_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, epilog=EXIT_STATUS)
 VERIFY = typer.Option("--verify/--no-verify", help="check each shard's sha256 against the manifest before "
                       "reading it (values are checked either way: finite, positions inside the arena)")
-
-
-def error_line(exc: BaseException, out: Path | None = None) -> tuple[str, int]:
-    """The one-line message and exit status of an error: ``exc.exit_code`` for slgcm's, 1 for OSError.
-
-    ``out``, the command's output, names the disk of a full-disk error that does not name its file.
-    """
-    from slgcm.train import one_line
-
-    if isinstance(exc, SlgcmError):
-        return one_line(exc), exc.exit_code
-    from slgcm.atomic import FULL, storage_error
-
-    if isinstance(exc, OSError) and exc.errno in FULL:
-        return str(storage_error(exc.filename or out or ".", exc)), 1
-    if isinstance(exc, OSError):
-        return f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), 1
-    return f"{type(exc).__name__}: {exc}", 1
 
 
 def _fail(prog: str, exc: Exception, out: Path | None = None) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slgcm.atomic import atomic_path
+from slgcm.atomic import save_figure
 from slgcm.errors import ConfigError
 
 __all__ = ["read_metrics", "plot_training_curves", "metrics_beside"]
@@ -103,9 +103,5 @@ def plot_training_curves(metrics: dict[str, tuple[np.ndarray, np.ndarray]], path
         ax.legend(fontsize=8)
     fig.suptitle("training curves")
     fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".") or "png")
-    finally:
-        plt.close(fig)
+    save_figure(fig, path)
     return path

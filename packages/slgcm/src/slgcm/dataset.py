@@ -328,12 +328,12 @@ def check_values(manifest: Manifest, shard: ShardInfo, block: dict[str, np.ndarr
         if key in POSITION_FIELDS:
             lo, hi = manifest.extent[:, 0] - ARENA_TOLERANCE_M, manifest.extent[:, 1] + ARENA_TOLERANCE_M
             xy = arr.reshape(-1, 2)
-            out = (xy < lo) | (xy > hi)
-            if out.any():
-                worst = float(np.abs(xy[out.any(axis=1)]).max())
+            outside = ((xy < lo) | (xy > hi)).any(axis=1)
+            if outside.any():
+                worst = float(np.abs(xy[outside]).max())
                 raise DatasetError(
                     f"expected {key!r} inside the arena {manifest.extent.tolist()} m in shard {name}, got "
-                    f"{int(out.any(axis=1).sum())} positions outside it (up to |{worst:.4g}| m); the shard is "
+                    f"{int(outside.sum())} positions outside it (up to |{worst:.4g}| m); the shard is "
                     f"damaged or the manifest's arena is wrong: {_fix(manifest)}")
 
 

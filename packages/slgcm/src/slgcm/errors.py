@@ -8,7 +8,10 @@ run: the same command can succeed once the cause is gone).
 
 from __future__ import annotations
 
-__all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError", "TrainingError", "StorageError"]
+from pathlib import Path
+
+__all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError", "TrainingError", "StorageError",
+           "one_line", "error_line"]
 
 
 class SlgcmError(Exception):
@@ -40,3 +43,31 @@ class StorageError(SlgcmError):
     """A file could not be written: the disk is full, or the folder is not writable."""
 
     exit_code = 1
+
+
+
+def one_line(message: object) -> str:
+    """An error message on one line. An error raised in a DataLoader worker reaches the main process as "Caught
+    X in DataLoader worker process N." plus the worker's whole traceback; its last line is the message."""
+    text = str(message)
+    if "Original Traceback" in text:
+        last = [ln for ln in text.splitlines() if ln.strip()][-1]
+        text = last.split(": ", 1)[1] if last.split(": ", 1)[0].rsplit(".", 1)[-1].endswith("Error") else last
+    return " ".join(text.split())
+
+
+def error_line(exc: BaseException, out: str | Path | None = None) -> tuple[str, int]:
+    """The one-line message and exit status of an error: ``exc.exit_code`` for slgcm's, 1 for an OSError.
+
+    ``out``, the command's output (a file or the run's folder), names the disk of a full-disk error that does not
+    name its file (fsspec's and torch's writes do not).
+    """
+    if isinstance(exc, SlgcmError):
+        return one_line(exc), exc.exit_code
+    from slgcm.atomic import FULL, storage_error
+
+    if isinstance(exc, OSError) and exc.errno in FULL:
+        return str(storage_error(exc.filename or out or ".")), 1
+    if isinstance(exc, OSError):
+        return f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), 1
+    return one_line(f"{type(exc).__name__}: {exc}"), 1

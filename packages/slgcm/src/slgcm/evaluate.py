@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slgcm.atomic import atomic_path
+from slgcm.atomic import atomic_path, save_figure
 from slgcm.build import Loaded, load_checkpoint
 from slgcm.dataset import read_manifest
 from slgcm.errors import ConfigError
@@ -113,9 +113,5 @@ def plot_errors(result: EvalResult, path: Path) -> Path | None:
             a.axvline(result.trained_T, color="k", ls="--", lw=0.8)
     fig.suptitle(f"path integration over {result.n} trajectories")
     fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".") or "png")
-    finally:
-        plt.close(fig)
+    save_figure(fig, path)
     return path

@@ -15,7 +15,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from slgcm.errors import ConfigError, SlgcmError
+from slgcm.errors import ConfigError, SlgcmError, error_line, one_line
 
 __all__ = ["config_dir", "train", "main"]
 
@@ -141,7 +141,7 @@ def train(cfg: DictConfig) -> float | None:
     from slgcm.build import build_module
     from slgcm.callbacks import SyncLoggingStep
     from slgcm.checkpointing import AtomicCheckpointIO, StopOnSigterm
-    from slgcm.loggers import ResumableCSVLogger, logged_row
+    from slgcm.loggers import ResumableCSVLogger
     from slgcm.module import sync_logging_step
     from slgcm.runtime import tune_process
 
@@ -198,15 +198,27 @@ def train(cfg: DictConfig) -> float | None:
         # the final validation): Lightning's restore leaves its logging count one short there, and the evaluation
         # of the earlier run is in the log already unless that run was stopped before it.
         sync_logging_step(trainer)
-    row = [logged_row(lg.metrics_path, trainer.global_step, "val/") for lg in csv_logs]
-    if cfg.get("validate_after_fit") and trainer.limit_val_batches and (trained or not all(row)):
+    missing, row = _final_validation_logged(trainer.global_step, csv_logs)
+    if _validates_after_fit(cfg) and (trained or missing):
         with _reported_interruptions(trainer, None):
             trainer.validate(module, datamodule=datamodule, verbose=False)
-        row = []
+        row = None
     metric = trainer.callback_metrics.get(cfg.get("optimized_metric"))
-    if metric is None and row and row[0]:
-        return _metric(row[0], cfg)
+    if metric is None and row:
+        return _metric(row, cfg)
     return None if metric is None else float(metric)
+
+
+def _validates_after_fit(cfg: DictConfig) -> bool:
+    return bool(cfg.get("validate_after_fit") and cfg.trainer.get("limit_val_batches"))
+
+
+def _final_validation_logged(step: int, csv_logs) -> tuple[bool, dict | None]:
+    """Whether some CSV log lacks a validation row at ``step`` (``validate_after_fit``'s), and the first log's."""
+    from slgcm.loggers import logged_row
+
+    rows = [logged_row(lg.metrics_path, step, "val/") for lg in csv_logs]
+    return not all(rows), (rows[0] if rows else None)
 
 
 @contextlib.contextmanager
@@ -253,27 +265,14 @@ def _finished_run(cfg: DictConfig, step: int, csv_logs) -> tuple[float | None] |
     left to do, or ``None`` when the final validation is still missing from the log (the earlier run was stopped
     between its last checkpoint and that validation), which the caller then runs.
     """
-    from slgcm.loggers import logged_row
-
     row = None
-    if cfg.get("validate_after_fit") and cfg.trainer.get("limit_val_batches"):
-        rows = [logged_row(lg.metrics_path, step, "val/") for lg in csv_logs]
-        if csv_logs and not all(rows):
+    if _validates_after_fit(cfg):
+        missing, row = _final_validation_logged(step, csv_logs)
+        if missing:
             return None
-        row = rows[0] if rows else None
     print(f"slgcm-train: the run in {cfg.ckpt_path} finished at step {step} (trainer.max_steps="
           f"{cfg.trainer.max_steps}); nothing to do. Raise trainer.max_steps to train further.", file=sys.stderr)
     return (_metric(row, cfg) if row else None,)
-
-
-def one_line(message: object) -> str:
-    """An error message on one line. An error raised in a DataLoader worker reaches the main process as "Caught
-    X in DataLoader worker process N." plus the worker's whole traceback; its last line is the message."""
-    text = str(message)
-    if "Original Traceback" in text:
-        last = [ln for ln in text.splitlines() if ln.strip()][-1]
-        text = last.split(": ", 1)[1] if last.split(": ", 1)[0].rsplit(".", 1)[-1].endswith("Error") else last
-    return " ".join(text.split())
 
 
 def _task(cfg: DictConfig) -> float | None:
@@ -291,21 +290,17 @@ def _task(cfg: DictConfig) -> float | None:
             # e.g. trainer.accelerator=gpu on a machine without one: the message is the useful part.
             root = exc.__cause__ or exc
             cause = f"could not build the run from the config: {type(root).__name__}: {root}"
-        if cause is None and isinstance(exc, OSError):
-            from slgcm.atomic import FULL, storage_error
-
-            where = exc.filename
-            if where is None:  # fsspec's and torch's writes do not say which file: name the run's folder
-                with contextlib.suppress(Exception):
-                    where = OmegaConf.select(cfg, "paths.output_dir")
-            cause = storage_error(where or ".", exc) if exc.errno in FULL else (
-                f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "))
-            print(f"slgcm-train: error: {cause}", file=sys.stderr)
-            sys.exit(1)
-        if cause is None:
+        if isinstance(cause, str):
+            message, code = one_line(cause), 2
+        elif cause is not None or isinstance(exc, OSError):
+            run_dir = None
+            with contextlib.suppress(Exception):  # the run's folder names the disk of a write without a file name
+                run_dir = OmegaConf.select(cfg, "paths.output_dir")
+            message, code = error_line(cause or exc, run_dir)
+        else:
             raise
-        print(f"slgcm-train: error: {one_line(cause)}", file=sys.stderr)
-        sys.exit(getattr(cause, "exit_code", 2))
+        print(f"slgcm-train: error: {message}", file=sys.stderr)
+        sys.exit(code)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -19,21 +19,12 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import shutil
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from slgcm.atomic import (
-    FULL,
-    check_free_space,
-    fsync_dir,
-    fsync_file,
-    storage_error,
-    sweep_stale_temps,
-    temp_name,
-)
+from slgcm.atomic import FULL, check_free_space, commit, remove, storage_error, sweep_stale_temps, temp_name
 from slgcm.errors import ConfigError, StorageError
 
 __all__ = ["ActivationWriter", "open_writer", "FORMATS", "expected_bytes", "abort_open_writers"]
@@ -42,13 +33,14 @@ FORMATS = (".h5", ".npz", ".parquet")
 _OPEN: set = set()  # writers not yet closed or aborted, for abort_open_writers
 
 
-def abort_open_writers() -> int:
-    """Abort every writer of this process that is neither closed nor aborted; return how many.
+def abort_open_writers(out: str | Path | None = None) -> int:
+    """Abort every writer of this process (of ``out`` only, when given) that is neither closed nor aborted; return
+    how many.
 
     The command-line tools call this on their way out, so that a signal landing where no ``with`` block holds the
     writer yet (between its construction and the caller's ``with``) still leaves no temporary behind.
     """
-    writers = list(_OPEN)
+    writers = [w for w in _OPEN if out is None or w.out == Path(out)]
     for w in writers:
         w.abort()
     return len(writers)
@@ -74,7 +66,6 @@ class ActivationWriter:
         self.out, self.n, self.shapes, self.meta = Path(out), int(n), shapes, meta
         self.tmp = temp_name(self.out)
         self.done = 0
-        self.closed = False
         _OPEN.add(self)
         sweep_stale_temps(self.out)  # left by a killed export of the same name
         if self.room_factor:
@@ -93,18 +84,19 @@ class ActivationWriter:
             raise ValueError(f"expected {self.n} trajectories written, got {self.done}")
         with self._storage():
             self._close()
-            fsync_file(self.tmp)
-            os.replace(self.tmp, self.out)
-        self.closed = True
+            commit(self.tmp, self.out)
         _OPEN.discard(self)
-        fsync_dir(self.out.parent)
         return self.out
 
+    @property
+    def closed(self) -> bool:
+        """Whether the file is complete under its final name, or abandoned (its temporaries removed)."""
+        return self not in _OPEN
+
     def abort(self) -> None:
-        _OPEN.discard(self)
-        if self.closed:  # already complete under its final name: nothing to undo
+        if self.closed:  # complete under its final name, or aborted already: nothing to undo
             return
-        self.closed = True
+        _OPEN.discard(self)
         try:
             self._close()
         except (OSError, RuntimeError, AttributeError):  # AttributeError: interrupted in the constructor
@@ -113,10 +105,7 @@ class ActivationWriter:
             self._remove_temps()
 
     def _remove_temps(self) -> None:
-        if self.tmp.is_dir():
-            shutil.rmtree(self.tmp, ignore_errors=True)
-        else:
-            self.tmp.unlink(missing_ok=True)
+        remove(self.tmp)
 
     @contextlib.contextmanager
     def _storage(self):
@@ -126,7 +115,6 @@ class ActivationWriter:
         except (OSError, RuntimeError) as exc:
             if not _disk_full(exc):
                 raise
-            self.closed = True
             _OPEN.discard(self)
             self._remove_temps()
             raise storage_error(self.out) from None
@@ -167,7 +155,7 @@ class _H5Writer(ActivationWriter):
                 self.f.close()  # HDF5 itself has not failed: closing is safe
                 self.f = None
                 self._remove_temps()
-                raise storage_error(self.out, exc) from None
+                raise storage_error(self.out) from None
             # EOPNOTSUPP/EINVAL: a filesystem without reservations; the free-space check must do
         except AttributeError:  # no posix_fallocate (macOS)
             pass
@@ -217,11 +205,11 @@ class _NpzWriter(ActivationWriter):
                 for key, value in self.meta.items():
                     with zf.open(f"{key}.npy", "w", force_zip64=True) as g:
                         np.lib.format.write_array(g, np.asarray(value))
-        shutil.rmtree(self.dir, ignore_errors=True)
+        remove(self.dir)
 
     def _remove_temps(self) -> None:
         super()._remove_temps()
-        shutil.rmtree(self.tmp.with_name(self.tmp.name + ".parts"), ignore_errors=True)
+        remove(self.tmp.with_name(self.tmp.name + ".parts"))
 
 
 class _ParquetWriter(ActivationWriter):
@@ -259,12 +247,6 @@ class _ParquetWriter(ActivationWriter):
             self.w = None
 
 
-def abort_open_writers_of(out: Path) -> None:
-    """Abort the unfinished writers of ``out`` (one interrupted in its constructor is registered already)."""
-    for w in [w for w in _OPEN if w.out == Path(out)]:
-        w.abort()
-
-
 def open_writer(out: str | Path, n: int, shapes: dict[str, tuple[int, ...]], meta: dict) -> ActivationWriter:
     """A streaming writer chosen by the suffix of ``out`` (``.h5``, ``.npz`` or ``.parquet``).
 
@@ -288,9 +270,9 @@ def open_writer(out: str | Path, n: int, shapes: dict[str, tuple[int, ...]], met
             return cls(out, n, shapes, meta)
         except BaseException:
             # a signal or an error inside the constructor: the writer never existed for the caller to abort
-            abort_open_writers_of(out)
+            abort_open_writers(out)
             raise
     except OSError as exc:
         if exc.errno in FULL:
-            raise storage_error(out, exc) from None
+            raise storage_error(out) from None
         raise StorageError(f"expected a writable location for {out}, got {type(exc).__name__}: {exc}") from None
