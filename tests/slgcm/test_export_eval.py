@@ -134,6 +134,14 @@ def test_cli_bad_input_one_line(trained, dataset_parquet, tmp_path, args, msg):
     assert p.stderr.strip().count("\n") == 0 and msg in p.stderr
 
 
+@pytest.mark.parametrize("prog", ["slgcm-export", "slgcm-eval"])
+def test_help_states_the_exit_status(prog):
+    """The epilog was set on the app, which a one-command typer app does not show."""
+    p = subprocess.run([str(BIN / prog), "--help"], capture_output=True, text=True, env=dict(os.environ, COLUMNS="200"))
+    text = " ".join(p.stdout.split())
+    assert p.returncode == 0 and "Exit status: 0 done; 1 failure at run time" in text and "2 invalid input" in text
+
+
 def test_cli_unwritable_location_is_a_runtime_failure(trained, dataset_parquet, tmp_path):
     """Creating files under /proc fails even for root: it used to end in an h5py traceback; now one line, status 1
     (the input is fine; the place is not), and for HDF5 the free-space check speaks before h5py is involved."""

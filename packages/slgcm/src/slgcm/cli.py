@@ -23,8 +23,9 @@ EXIT_STATUS = ("Exit status: 0 done; 1 failure at run time (full disk, unwritabl
                "once fixed, finished files are kept); 2 invalid input (an option, a dataset, a checkpoint); "
                "130/143 interrupted by SIGINT/SIGTERM.")
 
-export_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, epilog=EXIT_STATUS)
-eval_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, epilog=EXIT_STATUS)
+# (on the commands: a one-command typer app shows the command's epilog, not its own)
+export_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+eval_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
 VERIFY = typer.Option("--verify/--no-verify", help="check each shard's sha256 against the manifest before "
                       "reading it (values are checked either way: finite, positions inside the arena)")
 
@@ -35,7 +36,7 @@ def _fail(prog: str, exc: Exception, out: Path | None = None) -> None:
     raise typer.Exit(code)
 
 
-@export_app.command()
+@export_app.command(epilog=EXIT_STATUS)
 def export(
     ckpt: Annotated[Path, typer.Argument(help="checkpoint written by slgcm-train (e.g. checkpoints/last.ckpt)")],
     data: Annotated[Path, typer.Option("--data", help="dataset directory (datasets/FORMAT.md)")],
@@ -61,7 +62,7 @@ def export(
     print(path)
 
 
-@eval_app.command()
+@eval_app.command(epilog=EXIT_STATUS)
 def evaluate(
     ckpt: Annotated[Path, typer.Argument(help="checkpoint written by slgcm-train")],
     data: Annotated[Path, typer.Option("--data", help="dataset directory; may hold longer trajectories")],
