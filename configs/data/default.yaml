@@ -13,7 +13,7 @@ num_workers: 0
 shuffle_shards: 2
 # ego_vel (clean) or odom_ego_vel (noisy odometry) when the dataset has it.
 velocity_field: ego_vel
-# Check each shard's sha256 against the manifest as it is loaded (about 0.8 ms per MB); false skips it for speed.
+# Check each shard's sha256 against the manifest as it is loaded (about 0.9 ms per MB); false skips it for speed.
 # Values are checked either way: finite, and positions inside the arena.
 verify: true
 seed: ${seed}

@@ -245,7 +245,7 @@ class TrajectoryDataModule(L.LightningDataModule):
     velocity_field : str
         The (T, 3) input field, ``ego_vel`` or ``odom_ego_vel`` (noisy odometry) when the dataset has it.
     verify : bool
-        Check each shard's sha256 against the manifest as it is loaded (on by default). It costs about 0.8 ms
+        Check each shard's sha256 against the manifest as it is loaded (on by default). It costs about 0.9 ms
         per MB (bench/slgcm_verify_cost.py) for each load: once per run in ``memory`` mode, every epoch in
         ``stream`` mode. Values are checked whatever this says: finite, and positions inside the arena.
     seed : int

@@ -265,7 +265,7 @@ def iter_shard_blocks(
     block_rows : int
         Maximum trajectories per block. Parquet shards are read by row group (1,000 trajectories by contract).
     verify : bool
-        Check the shard's sha256 before reading it (about 0.8 ms per MB on one core: bench/slgcm_verify_cost.py).
+        Check the shard's sha256 before reading it (about 0.9 ms per MB on one core: bench/slgcm_verify_cost.py).
 
     Yields
     ------
@@ -328,8 +328,9 @@ def check_values(manifest: Manifest, shard: ShardInfo, block: dict[str, np.ndarr
         if key in POSITION_FIELDS:
             lo, hi = manifest.extent[:, 0] - ARENA_TOLERANCE_M, manifest.extent[:, 1] + ARENA_TOLERANCE_M
             xy = arr.reshape(-1, 2)
-            outside = ((xy < lo) | (xy > hi)).any(axis=1)
-            if outside.any():
+            out = (xy < lo) | (xy > hi)
+            if out.any():  # a flat test on the hot path; the per-position mask only for the message
+                outside = out.any(axis=1)
                 worst = float(np.abs(xy[outside]).max())
                 raise DatasetError(
                     f"expected {key!r} inside the arena {manifest.extent.tolist()} m in shard {name}, got "
