@@ -213,31 +213,47 @@ def test_killed_training_resumes_and_logs_every_row_once(compose_cfg, dataset_pa
         subprocess.run(["rm", "-rf", str(folder)])
 
 
-def test_sigterm_stops_at_the_end_of_the_batch_and_saves_that_step(compose_cfg, dataset_parquet, tmp_path):
+_TRAIN_SIGTERMED = textwrap.dedent("""
+    import os, signal, sys
+    import slgcm.module as mod
+    hook, step = sys.argv[1].rsplit(":", 1)
+    step = int(step)
+    def sigterm_then(hook_fn):
+        def hooked(self, *args, **kwargs):
+            if self.trainer.global_step == step:
+                os.kill(os.getpid(), signal.SIGTERM)  # what a cluster sends, at a chosen moment
+            return hook_fn(self, *args, **kwargs) if hook_fn else None
+        return hooked
+    setattr(mod.GridCellModule, hook, sigterm_then(getattr(mod.GridCellModule, hook, None)))
+    from slgcm.train import main
+    sys.argv = ["slgcm-train", *sys.argv[2:]]
+    main()
+""")
+
+
+@pytest.mark.parametrize("when,stops_at", [("on_before_optimizer_step:46", 47), ("on_train_epoch_start:48", 49)],
+                         ids=["mid_epoch", "epoch_start"])
+def test_sigterm_stops_at_the_end_of_the_batch_and_saves_that_step(compose_cfg, dataset_parquet, tmp_path, when,
+                                                                    stops_at):
     """A cluster's preemption: SIGTERM used to end the run at the end of its epoch (thousands of steps away on a
     large dataset) with status 0, as if finished. Now it stops after the current batch, saves last.ckpt at that
-    step, says so in one line with status 143, and the resumed run logs what the uninterrupted run logs."""
+    step, says so in one line with status 143, and the resumed run logs what the uninterrupted run logs. Sent
+    mid-step, and as an epoch starts (4 batches an epoch here): stopped before an epoch's first batch, Lightning's
+    restore validated one step early from then on."""
     common = ["experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer.log_every_n_steps=1",
-              "trainer.max_steps=200", "trainer.val_check_interval=50"]
+              "trainer.max_steps=120", "trainer.val_check_interval=50",
+              "callbacks.model_checkpoint.every_n_train_steps=5"]
     run = tmp_path / "run"
     last = run / "checkpoints" / "last.ckpt"
-    p = subprocess.Popen([str(BIN / "slgcm-train"), *common, f"hydra.run.dir={run}",
-                          "callbacks.model_checkpoint.every_n_train_steps=5"],
-                         env=dict(os.environ, OMP_NUM_THREADS="1"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                         text=True)
-    while p.poll() is None and not last.exists():
-        time.sleep(0.005)
-    p.send_signal(signal.SIGTERM)
-    err = p.communicate(timeout=120)[1]
-    assert p.returncode == 143, err[-2000:]
-    lines = [x for x in err.splitlines() if x.startswith("slgcm-train: interrupted by SIGTERM at step ")]
-    assert len(lines) == 1 and f"resume with ckpt_path={last}" in lines[0]
-    step = int(lines[0].split("at step ")[1].split(";")[0])
-    assert 5 <= step < 200 and torch.load(last, weights_only=False)["global_step"] == step
+    p = subprocess.run([sys.executable, "-c", _TRAIN_SIGTERMED, when, *common, f"hydra.run.dir={run}"],
+                       env=dict(os.environ, OMP_NUM_THREADS="1"), capture_output=True, text=True, timeout=300)
+    assert p.returncode == 143, p.stderr[-2000:]
+    lines = [x for x in p.stderr.splitlines() if x.startswith("slgcm-train: interrupted by SIGTERM at step ")]
+    assert lines == [f"slgcm-train: interrupted by SIGTERM at step {stops_at}; resume with ckpt_path={last}"]
+    assert torch.load(last, weights_only=False)["global_step"] == stops_at
     ref = tmp_path / "ref"
-    train(compose_cfg(*common, f"paths.output_dir={ref}", "callbacks.model_checkpoint.every_n_train_steps=5"))
-    train(compose_cfg(*common, f"paths.output_dir={run}", f"ckpt_path={last}",
-                      "callbacks.model_checkpoint.every_n_train_steps=5"))
+    train(compose_cfg(*common, f"paths.output_dir={ref}"))
+    train(compose_cfg(*common, f"paths.output_dir={run}", f"ckpt_path={last}"))
     assert _metrics(run) == _metrics(ref)
 
 

@@ -100,12 +100,14 @@ class StopOnSigterm(Callback):
     In one process Lightning only records the signal and raises at the end of the epoch, which is thousands of
     steps away with a large dataset, beyond any grace period. This raises Lightning's ``SIGTERMException`` as the
     next batch starts, when the previous one is wholly done and logged; ``slgcm-train`` then saves ``last.ckpt``
-    at that step. (Setting ``trainer.should_stop`` instead would run a validation first.) Under DDP Lightning
+    at that step. Not as an epoch's first batch starts, though: restored from there, Lightning validated one step
+    early ever after (tested); that batch is trained first, or, in an epoch of one batch, Lightning stops at the
+    epoch's end itself. (Setting ``trainer.should_stop`` instead would run a validation first.) Under DDP Lightning
     already stops every rank at the next batch, so this does nothing there.
     """
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
-        if trainer.received_sigterm and trainer.world_size == 1:
+        if trainer.received_sigterm and trainer.world_size == 1 and batch_idx > 0:
             from lightning.pytorch.utilities.exceptions import SIGTERMException
 
             raise SIGTERMException()
