@@ -12,7 +12,7 @@ export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 # pytest workers: the suite is sized for 2 cores.
 TEST_WORKERS ?= 2
 
-.PHONY: setup test faults demo reproduce lint bench clean help
+.PHONY: setup test faults typecheck demo reproduce lint bench clean help
 
 help:
 	@echo "make demo   - set up and run the main job: physics dataset -> train (fast) -> export -> score -> report"
@@ -20,7 +20,8 @@ help:
 	@echo "make test   - set up and run the whole test suite (the fault-injection tests included)"
 	@echo "make faults - only the fault-injection tests (docs/faults.md)"
 	@echo "make setup  - create .venv with the three packages (editable) and the test tools"
-	@echo "make lint   - ruff"
+	@echo "make lint   - ruff and mypy"
+	@echo "make typecheck - mypy over the three packages (part of make test)"
 	@echo "make bench  - run the benchmark scripts in bench/"
 
 setup: $(STAMP)
@@ -32,7 +33,7 @@ $(STAMP): pyproject.toml constraints.txt packages/trajgen/pyproject.toml package
 		-e packages/trajgen -e "packages/slgcm[sweeps]" -e packages/gridstats --group dev
 	@touch $@
 
-test: setup
+test: setup typecheck
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 # kills during checkpoint saves, full disks (a small tmpfs where root may mount one), bit flips, malformed files,
@@ -61,7 +62,12 @@ reproduce: setup
 	done
 	scripts/experiment.sh data/husky-physics-100k runs/reproduce/paper-physics-s0 experiment=paper seed=0
 
-lint: setup
+# static types (the settings are in pyproject.toml's [tool.mypy]); about a minute on a fresh clone, most of it
+# spent reading torch's annotations once into .mypy_cache
+typecheck: setup
+	$(VENV)/bin/mypy
+
+lint: setup typecheck
 	$(VENV)/bin/ruff check packages tests bench
 
 bench: setup
