@@ -18,7 +18,7 @@ ddp2_bf16    ``lightning_bf16`` as ``trainer=ddp_cpu`` does it: two DDP ranks (g
              process (Lightning launches the second rank), each rank on batch/2 so the global batch is the same.
              Small LSTM matrix products do not split well over two threads; two processes of one thread do.
 
-Every case, the baseline included, runs after ``slgcm.runtime.tune_process()`` (subnormals flushed to zero, freed
+Every case, the baseline included, runs after ``slgcm.training.runtime.tune_process()`` (subnormals flushed to zero, freed
 memory kept in the heap), as ``slgcm-train`` does; ``--untuned`` leaves the process defaults, to measure what the
 settings buy.
 
@@ -43,7 +43,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from slgcm.precision import cpu_bf16_lstm_supported
+from slgcm.training.precision import cpu_bf16_lstm_supported
 
 T = 100
 
@@ -111,10 +111,10 @@ def baseline_step(B: int):
 
 
 def core_step(B: int, bf16: bool = False):
-    from slgcm.ensembles import HeadDirectionCells, PlaceCells
-    from slgcm.model import GridCellNet
-    from slgcm.module import GridCellModule
-    from slgcm.optim import TFRMSProp
+    from slgcm.model.cells import HeadDirectionCells, PlaceCells
+    from slgcm.model.network import GridCellNet
+    from slgcm.model.optim import TFRMSProp
+    from slgcm.training.module import GridCellModule
 
     ext = [[-3.2, 3.2], [-3.2, 3.2]]
     m = GridCellModule(GridCellNet(256, 12), PlaceCells(256, 0.03, ext, seed=0), HeadDirectionCells(12, 20.0, seed=0),
@@ -162,8 +162,8 @@ def lightning_run(data: Path, B: int, steps: int, precision: str = "32-true", ou
     from hydra.core.global_hydra import GlobalHydra
     from hydra.utils import instantiate
 
-    from slgcm.build import build_module
-    from slgcm.train import config_dir
+    from slgcm.training.build import build_module
+    from slgcm.training.train import config_dir
 
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
@@ -216,8 +216,8 @@ def probe_ddp(data: Path, B: int, steps: int) -> None:
 
 def parquet_read_rate(data: Path) -> tuple[float, float]:
     """Trajectories/s of reading every train shard (all training fields) and of the memory-mode DataLoader."""
-    from slgcm.datamodule import TrajectoryDataModule
-    from slgcm.dataset import TRAINING_FIELDS, read_manifest, read_shard
+    from slgcm.data.datamodule import TrajectoryDataModule
+    from slgcm.data.dataset import TRAINING_FIELDS, read_manifest, read_shard
 
     m = read_manifest(data)
     t = time.perf_counter()
@@ -254,7 +254,7 @@ def probe_memory(data: Path) -> None:
 
 
 def probe_export(data: Path, ckpt: Path) -> None:
-    from slgcm.export import export_activations
+    from slgcm.outputs.export import export_activations
 
     with tempfile.TemporaryDirectory() as d:
         export_activations(ckpt, data, Path(d) / "acts.h5", split="train", batch_size=500)
@@ -274,7 +274,7 @@ def main() -> None:
     ap.add_argument("--_child", nargs="*", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if not args.untuned:  # before the first tensor operation, as in slgcm-train
-        from slgcm.runtime import tune_process
+        from slgcm.training.runtime import tune_process
 
         tune_process()
     torch.set_num_threads(args.threads)
@@ -336,7 +336,7 @@ def _save_ckpt(data: Path, ckpt: Path) -> None:
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from slgcm.train import config_dir, train
+    from slgcm.training.train import config_dir, train
 
     out = ckpt.parent / "run"
     GlobalHydra.instance().clear()

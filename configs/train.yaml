@@ -23,5 +23,5 @@ optimized_metric: val/pos_err_cm
 # Run the eval split once after training with the last weights.
 validate_after_fit: true
 # Flush float32 subnormals (< 1.2e-38) to zero on the CPU, as TensorFlow does by default: arithmetic on them is
-# 30-50 times slower on x86, and the place-cell codes make them (slgcm.runtime, docs/slgcm.md).
+# 30-50 times slower on x86, and the place-cell codes make them (slgcm.training.runtime, docs/slgcm.md).
 flush_denormal: true

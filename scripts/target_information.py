@@ -17,7 +17,7 @@ import argparse
 
 import torch
 
-from slgcm.ensembles import PlaceCells
+from slgcm.model.cells import PlaceCells
 
 
 def learnable_nats(pc: PlaceCells, positions: torch.Tensor) -> tuple[float, float, float]:

@@ -1,5 +1,5 @@
 model_checkpoint:
-  _target_: slgcm.checkpointing.StepCheckpoint
+  _target_: slgcm.training.checkpointing.StepCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
   filename: "step_{step:08d}"
   auto_insert_metric_name: false
@@ -14,7 +14,7 @@ lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: step
 activation_snapshots:
-  _target_: slgcm.callbacks.ActivationSnapshots
+  _target_: slgcm.outputs.snapshots.ActivationSnapshots
   dirpath: ${paths.output_dir}/snapshots
   # every K optimiser steps (null or 0: off); snapshots/step_XXXXXXXX.npz in the gridstats format
   every_n_steps: null

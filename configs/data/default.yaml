@@ -1,4 +1,4 @@
-_target_: slgcm.datamodule.TrajectoryDataModule
+_target_: slgcm.data.datamodule.TrajectoryDataModule
 # Dataset directory written by trajgen (datasets/FORMAT.md); `make demo` writes data/demo.
 root: data/demo
 # Trajectories per optimiser step and per DDP rank (DeepMind: 10).

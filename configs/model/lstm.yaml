@@ -1,6 +1,6 @@
-_target_: slgcm.module.GridCellModule
+_target_: slgcm.training.module.GridCellModule
 net:
-  _target_: slgcm.model.GridCellNet
+  _target_: slgcm.model.network.GridCellNet
   # n_place and n_hd are filled in from the cell ensembles
   input_size: 3
   hidden_size: 128

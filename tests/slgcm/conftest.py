@@ -21,7 +21,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
-from slgcm.train import config_dir
+from slgcm.training.train import config_dir
 
 # Two xdist workers share two cores: one thread each avoids OpenMP oversubscription.
 torch.set_num_threads(1)
@@ -156,7 +156,7 @@ def compose_cfg(tmp_path):
 @pytest.fixture(scope="session")
 def trained(tmp_path_factory, dataset_parquet):
     """A smoke network trained for 20 steps (seed 7): its last.ckpt."""
-    from slgcm.train import train
+    from slgcm.training.train import train
 
     out = tmp_path_factory.mktemp("trained")
     GlobalHydra.instance().clear()

@@ -4,11 +4,11 @@ import lightning as L
 import pytest
 from hydra.utils import instantiate
 
-from slgcm.build import build_module
-from slgcm.ensembles import PlaceCells
 from slgcm.errors import ConfigError
-from slgcm.optim import TFRMSProp
-from slgcm.train import config_dir, train
+from slgcm.model.cells import PlaceCells
+from slgcm.model.optim import TFRMSProp
+from slgcm.training.build import build_module
+from slgcm.training.train import config_dir, train
 
 PRESETS = ["smoke", "fast", "fast_hd", "fast_gaussian", "demo", "paper", "banino"]
 

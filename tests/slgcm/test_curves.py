@@ -1,10 +1,10 @@
-"""Training curves from a Lightning CSV log (slgcm.curves)."""
+"""Training curves from a Lightning CSV log (slgcm.outputs.curves)."""
 
 import numpy as np
 import pytest
 
-from slgcm.curves import metrics_beside, plot_training_curves, read_metrics
 from slgcm.errors import ConfigError
+from slgcm.outputs.curves import metrics_beside, plot_training_curves, read_metrics
 
 # Lightning's CSVLogger writes one row per logging call, with blanks for the metrics not logged in it; a resumed
 # run appends, so step 20 appears twice (the resumed value must win).

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from slgcm.datamodule import BatchIndexSampler, ShardStream, TrajectoryDataModule
-from slgcm.dataset import TRAINING_FIELDS, read_manifest, read_shard, verify_checksums
+from slgcm.data.datamodule import BatchIndexSampler, ShardStream, TrajectoryDataModule
+from slgcm.data.dataset import TRAINING_FIELDS, read_manifest, read_shard, verify_checksums
 from slgcm.errors import ConfigError, DatasetError
 
 
@@ -143,7 +143,7 @@ def test_manifest_split_errors(dataset_parquet):
 
 def test_stream_batch_count_and_resume_position(make_dataset):
     """n_batches predicts what a rank yields, and the loader resumes at the right batch of the right epoch."""
-    from slgcm.datamodule import _EpochLoader
+    from slgcm.data.datamodule import _EpochLoader
 
     root = make_dataset(n_train_shards=3, per_shard=10)
     m = read_manifest(root)
@@ -162,14 +162,14 @@ def test_stream_batch_count_and_resume_position(make_dataset):
 
 
 def test_memory_loader_resume_position_skips_used_batches(dataset_parquet):
-    from slgcm.datamodule import _EpochLoader
+    from slgcm.data.datamodule import _EpochLoader
 
     dm = TrajectoryDataModule(str(dataset_parquet), batch_size=8, mode="memory", seed=0)
     arrays = dm.load_split("train")
     sampler = BatchIndexSampler(32, 8, shuffle=True, seed=0, drop_last=True)
     sampler.set_epoch(2)
     want = list(sampler)[1:]
-    from slgcm.datamodule import ArrayBatches
+    from slgcm.data.datamodule import ArrayBatches
 
     loader = _EpochLoader(ArrayBatches(arrays), sampler=sampler, batch_size=None, epoch_fn=lambda: 0,
                           batches_fn=lambda: 9, n_batches_fn=lambda e: len(sampler), constant=True)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from slgcm.ensembles import HeadDirectionCells, PlaceCells
 from slgcm.errors import ConfigError
+from slgcm.model.cells import HeadDirectionCells, PlaceCells
 
 EXTENT = [[-3.2, 3.2], [-1.0, 2.0]]
 

@@ -15,12 +15,12 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from slgcm.build import load_checkpoint
-from slgcm.datamodule import TrajectoryDataModule
-from slgcm.dataset import read_manifest
+from slgcm.data.datamodule import TrajectoryDataModule
+from slgcm.data.dataset import read_manifest
 from slgcm.errors import CheckpointError
-from slgcm.evaluate import evaluate
-from slgcm.export import export_activations
+from slgcm.outputs.evaluate import evaluate
+from slgcm.outputs.export import export_activations
+from slgcm.training.build import load_checkpoint
 
 BIN = Path(sys.executable).parent
 PER_STEP = {"activations": 32, "lstm": 16, "positions": 2, "decoded_positions": 2}
@@ -198,7 +198,7 @@ def test_export_and_eval_refuse_another_dt_or_arena(trained, make_dataset, tmp_p
 def test_target_null_is_a_random_mixture_of_the_place_code(trained, dataset_parquet, tmp_path):
     """--target-null: each null unit is Σ_i w_iu · target_i(x) at the exported positions; checked against the
     Gaussian-mixture posterior computed here in float64 from the stored centres and width."""
-    from slgcm.export import mixture_weights
+    from slgcm.outputs.export import mixture_weights
 
     acts = export_activations(trained, dataset_parquet, tmp_path / "acts.npz", batch_size=5,
                               target_null=tmp_path / "null.npz", null_seed=3)
@@ -226,7 +226,7 @@ def test_target_null_is_a_random_mixture_of_the_place_code(trained, dataset_parq
 def test_a_closed_writer_is_not_undone_by_a_later_error(tmp_path, suffix):
     """An error after close() (e.g. while closing the next file of an export) must not delete or break the file
     already renamed into place, and must surface as itself, not as a cleanup error."""
-    from slgcm.writers import open_writer
+    from slgcm.outputs.writers import open_writer
 
     out = tmp_path / f"a{suffix}"
     block = {"activations": np.ones((2, 3, 4), np.float32), "positions": np.zeros((2, 3, 2), np.float32),

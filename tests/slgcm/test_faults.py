@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 import torch
 
-from slgcm.dataset import read_manifest
+from slgcm.data.dataset import read_manifest
 from slgcm.errors import DatasetError, StorageError
-from slgcm.train import train
+from slgcm.training.train import train
 
 pytestmark = pytest.mark.faults
 BIN = Path(sys.executable).parent
@@ -75,7 +75,7 @@ _SAVE = textwrap.dedent("""
     import os, signal, sys, torch
     from lightning.fabric.utilities.cloud_io import _atomic_save
     import slgcm.atomic
-    from slgcm.checkpointing import AtomicCheckpointIO
+    from slgcm.training.checkpointing import AtomicCheckpointIO
     path, which, when = sys.argv[1], sys.argv[2], sys.argv[3]
     kill = lambda *a, **k: os.kill(os.getpid(), signal.SIGKILL)
     if when == "before_rename":
@@ -134,7 +134,7 @@ def test_kill_during_a_checkpoint_save_on_another_filesystem(tmp_path, which, wh
             assert value is not None and value.tolist() == [1.0, 1.0, 1.0, 1.0]
             assert not [q for q in tmp_path.rglob("*") if q.is_file()]  # nothing in $TMPDIR
             stale = _temps(folder)
-            from slgcm.checkpointing import AtomicCheckpointIO
+            from slgcm.training.checkpointing import AtomicCheckpointIO
 
             AtomicCheckpointIO().save_checkpoint({"value": torch.full((3,), 3.0)}, last)
             assert torch.load(last, weights_only=True)["value"].tolist() == [3.0, 3.0, 3.0]
@@ -153,8 +153,8 @@ def _metrics(run: Path) -> list[dict]:
 
 _TRAIN_KILLED = textwrap.dedent("""
     import os, signal, sys
-    import slgcm.checkpointing as ck
-    import slgcm.module as mod
+    import slgcm.training.checkpointing as ck
+    import slgcm.training.module as mod
     where, step = sys.argv[1].rsplit("_", 1)
     step = int(step)
     die = lambda: os.kill(os.getpid(), signal.SIGKILL)
@@ -172,7 +172,7 @@ _TRAIN_KILLED = textwrap.dedent("""
                 die()
             return start(self, batch, batch_idx)
         mod.GridCellModule.on_train_batch_start = killing_start
-    from slgcm.train import main
+    from slgcm.training.train import main
     sys.argv = ["slgcm-train", *sys.argv[2:]]
     main()
 """)
@@ -215,7 +215,7 @@ def test_killed_training_resumes_and_logs_every_row_once(compose_cfg, dataset_pa
 
 _TRAIN_SIGTERMED = textwrap.dedent("""
     import os, signal, sys
-    import slgcm.module as mod
+    import slgcm.training.module as mod
     hook, step = sys.argv[1].rsplit(":", 1)
     step = int(step)
     def sigterm_then(hook_fn):
@@ -225,7 +225,7 @@ _TRAIN_SIGTERMED = textwrap.dedent("""
             return hook_fn(self, *args, **kwargs) if hook_fn else None
         return hooked
     setattr(mod.GridCellModule, hook, sigterm_then(getattr(mod.GridCellModule, hook, None)))
-    from slgcm.train import main
+    from slgcm.training.train import main
     sys.argv = ["slgcm-train", *sys.argv[2:]]
     main()
 """)
@@ -259,7 +259,7 @@ def test_sigterm_stops_at_the_end_of_the_batch_and_saves_that_step(compose_cfg, 
 
 def test_a_line_cut_by_a_kill_is_dropped_on_resume(tmp_path):
     """A kill during Lightning's append leaves a last line without its newline, its number cut mid-digit."""
-    from slgcm.loggers import read_complete_rows
+    from slgcm.training.loggers import read_complete_rows
 
     path = tmp_path / "metrics.csv"
     path.write_text("epoch,step,train/loss\n0,0,2.5\n0,1,2.4\n0,2,2.")
@@ -302,7 +302,7 @@ def test_a_full_disk_during_training_keeps_every_finished_checkpoint(compose_cfg
     with small_filesystem(tmp_path / "disk", "512k") as mounted:
         run = tmp_path / "disk" / "run"
         if not mounted:
-            import slgcm.checkpointing
+            import slgcm.training.checkpointing
 
             calls = {"n": 0}
             real = torch.save
@@ -314,7 +314,7 @@ def test_a_full_disk_during_training_keeps_every_finished_checkpoint(compose_cfg
                     raise OSError(errno.ENOSPC, "No space left on device")
                 return real(obj, f, *a, **kw)
 
-            monkeypatch.setattr(slgcm.checkpointing.torch, "save", failing_save)
+            monkeypatch.setattr(slgcm.training.checkpointing.torch, "save", failing_save)
         cfg = compose_cfg(*overrides, f"paths.output_dir={run}", "trainer.val_check_interval=2",
                           "callbacks.model_checkpoint.every_n_train_steps=2")
         with pytest.raises(StorageError, match=r"no space left on the filesystem at .*MB free"):
@@ -343,9 +343,9 @@ def test_slgcm_train_on_a_full_disk_is_one_line_and_status_1(dataset_parquet, tm
 
 _EXPORT_UNCHECKED = textwrap.dedent("""
     import sys
-    import slgcm.writers
-    slgcm.writers.check_free_space = lambda *a, **k: None  # as if the disk filled up after the check
-    from slgcm.cli import export_main
+    import slgcm.outputs.writers
+    slgcm.outputs.writers.check_free_space = lambda *a, **k: None  # as if the disk filled up after the check
+    from slgcm.outputs.cli import export_main
     sys.argv = ["slgcm-export", *sys.argv[1:]]
     export_main()
 """)
@@ -373,7 +373,7 @@ def test_hdf5_export_on_a_full_disk_is_one_line_not_a_crash(trained, dataset_par
 
 @pytest.mark.parametrize("suffix", [".npz", ".parquet"])
 def test_export_on_a_full_disk_leaves_the_earlier_file_whole(trained, dataset_parquet, tmp_path, suffix):
-    from slgcm.export import export_activations
+    from slgcm.outputs.export import export_activations
 
     with small_filesystem(tmp_path / "disk", "96k") as mounted:
         if not mounted:
@@ -420,7 +420,7 @@ def test_non_finite_values_are_refused(make_dataset):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from slgcm.dataset import read_shard
+    from slgcm.data.dataset import read_shard
 
     root = make_dataset("nan")
     m = read_manifest(root)
@@ -480,8 +480,8 @@ def test_a_binary_manifest_is_one_line_and_status_2_in_every_tool(trained, make_
 
 @pytest.mark.parametrize("damage", ["truncated", "zeros", "text"])
 def test_a_damaged_checkpoint_is_a_checkpoint_error(trained, tmp_path, damage):
-    from slgcm.build import load_checkpoint
     from slgcm.errors import CheckpointError
+    from slgcm.training.build import load_checkpoint
 
     bad = tmp_path / "bad.ckpt"
     data = trained.read_bytes()
@@ -499,8 +499,8 @@ def test_a_truncated_checkpoint_is_one_line_and_status_2(trained, dataset_parque
 
 
 def test_a_checkpoint_with_a_damaged_config_is_a_checkpoint_error(trained, tmp_path):
-    from slgcm.build import load_checkpoint
     from slgcm.errors import CheckpointError
+    from slgcm.training.build import load_checkpoint
 
     ckpt = torch.load(trained, weights_only=False)
     ckpt["slgcm"]["config"]["model"]["net"]["hidden_size"] = "many"

@@ -2,7 +2,7 @@
 
 import csv
 
-from slgcm.loggers import ResumableCSVLogger
+from slgcm.training.loggers import ResumableCSVLogger
 
 OLD = "epoch,step,train/loss\n0,0,3.0\n0,1,2.5\n0,2,2.0\n0,3,1.5\n"
 

@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from slgcm.errors import ConfigError
-from slgcm.loss import l2_penalty, readout_cross_entropy, soft_cross_entropy
-from slgcm.model import GridCellNet
-from slgcm.optim import TFRMSProp
+from slgcm.model.loss import l2_penalty, readout_cross_entropy, soft_cross_entropy
+from slgcm.model.network import GridCellNet
+from slgcm.model.optim import TFRMSProp
 
 
 def test_soft_cross_entropy_by_hand():
@@ -171,7 +171,7 @@ def test_tf_rmsprop_bad_hyperparameters():
 
 def _tiny_parts():
     """8 place cells, 4 HD cells, a 6-unit LSTM with a 5-unit linear layer, and a batch of 2 × 3 steps."""
-    from slgcm.ensembles import HeadDirectionCells, PlaceCells
+    from slgcm.model.cells import HeadDirectionCells, PlaceCells
 
     torch.manual_seed(0)
     place = PlaceCells(8, 0.3, [[-1, 1], [-1, 1]], seed=0)
@@ -183,7 +183,7 @@ def _tiny_parts():
 
 
 def test_loss_weights_scale_each_term_by_hand():
-    from slgcm.module import GridCellModule
+    from slgcm.training.module import GridCellModule
 
     net, place, hd, batch = _tiny_parts()
     m = GridCellModule(net, place, hd, optimizer=None, weight_decay=1e-3, pc_loss_weight=2.0, hd_loss_weight=0.5)
@@ -200,7 +200,7 @@ def test_loss_weights_scale_each_term_by_hand():
 def test_hd_loss_counts_from_its_start_step_only():
     from types import SimpleNamespace
 
-    from slgcm.module import GridCellModule
+    from slgcm.training.module import GridCellModule
 
     net, place, hd, batch = _tiny_parts()
     m = GridCellModule(net, place, hd, optimizer=None, hd_loss_weight=0.5, hd_loss_start_step=7)
@@ -222,7 +222,7 @@ def test_hd_loss_counts_from_its_start_step_only():
 @pytest.mark.filterwarnings("ignore:You are trying to `self.log")  # no Trainer here, on purpose
 def test_a_nan_loss_stops_training_with_a_clear_error():
     from slgcm.errors import TrainingError
-    from slgcm.module import GridCellModule
+    from slgcm.training.module import GridCellModule
 
     net, place, hd, batch = _tiny_parts()
     m = GridCellModule(net, place, hd, optimizer=None)
@@ -238,7 +238,7 @@ def test_a_deferred_loss_check_names_the_first_non_finite_step():
     from types import SimpleNamespace
 
     from slgcm.errors import TrainingError
-    from slgcm.module import GridCellModule
+    from slgcm.training.module import GridCellModule
 
     net, place, hd, good = _tiny_parts()
     m = GridCellModule(net, place, hd, optimizer=None)

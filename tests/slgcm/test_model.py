@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from slgcm.errors import ConfigError
-from slgcm.model import GridCellNet
+from slgcm.model.network import GridCellNet
 
 
 def _np(t):
@@ -112,7 +112,7 @@ def test_bad_options(kwargs):
 
 
 def test_bit_dropout_is_bernoulli_half_scaled_and_seeded():
-    from slgcm.dropout import BitDropout
+    from slgcm.model.dropout import BitDropout
 
     x = torch.ones(64, 100, 256, requires_grad=True)
     d = BitDropout(0.5).train()

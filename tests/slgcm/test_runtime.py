@@ -1,4 +1,4 @@
-"""Process settings of slgcm.runtime, each checked in a fresh process: page faults counted, subnormals flushed."""
+"""Process settings of slgcm.training.runtime, each checked in a fresh process: page faults counted, subnormals flushed."""
 
 import json
 import subprocess
@@ -8,7 +8,7 @@ import pytest
 
 CHILD = r"""
 import json, resource, sys, torch
-from slgcm.runtime import tune_process
+from slgcm.training.runtime import tune_process
 applied = tune_process() if sys.argv[1] == "on" else None
 def cycle():
     # eight 26 MB arrays alive at once (a batch-256 training step holds about ten), then all freed

@@ -1,11 +1,11 @@
-"""slgcm.softmax: the short-axis softmax and log-softmax equal torch's."""
+"""slgcm.model.softmax: the short-axis softmax and log-softmax equal torch's."""
 
 import math
 
 import pytest
 import torch
 
-from slgcm.softmax import SHORT_AXIS, log_softmax, softmax
+from slgcm.model.softmax import SHORT_AXIS, log_softmax, softmax
 
 
 def test_hand_computable_values():

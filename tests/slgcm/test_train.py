@@ -11,8 +11,8 @@ import pytest
 import torch
 import yaml
 
-from slgcm.precision import cpu_bf16_lstm_supported
-from slgcm.train import train
+from slgcm.training.precision import cpu_bf16_lstm_supported
+from slgcm.training.train import train
 
 BIN = Path(sys.executable).parent
 FAST = ["trainer.enable_progress_bar=false", "callbacks.activation_snapshots.every_n_steps=null"]
@@ -227,8 +227,8 @@ def test_a_run_resumed_in_its_own_directory_keeps_its_earlier_csv_rows(compose_c
 @pytest.mark.slow
 def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
     """16 training trajectories in one full batch: the KL divergence to the targets falls at least 4-fold."""
-    from slgcm.build import build_parts
-    from slgcm.dataset import read_manifest, read_shard
+    from slgcm.data.dataset import read_manifest, read_shard
+    from slgcm.training.build import build_parts
 
     root = make_dataset(n_train_shards=1, n_eval_shards=1, per_shard=16, T=20)
     cfg = compose_cfg("experiment=smoke", f"data.root={root}", *FAST, "trainer.max_steps=300", "optim.lr=1e-2",
@@ -301,9 +301,9 @@ def test_bf16_mixed_precision_on_cpu(compose_cfg, dataset_parquet, tmp_path, cap
 @pytest.mark.faults
 def test_bf16_fallback_when_the_probe_says_no(compose_cfg, dataset_parquet, tmp_path, capsys, monkeypatch):
     """The fallback path on every machine: a CPU without bf16 LSTM kernels (the probe patched to say so)."""
-    import slgcm.precision
+    import slgcm.training.precision
 
-    monkeypatch.setattr(slgcm.precision, "cpu_bf16_lstm_supported", lambda: False)
+    monkeypatch.setattr(slgcm.training.precision, "cpu_bf16_lstm_supported", lambda: False)
     train(compose_cfg("experiment=smoke", f"data.root={dataset_parquet}", *FAST, "trainer=ddp_cpu",
                       "trainer.devices=1", "trainer.strategy=auto", "trainer.max_steps=2",
                       "trainer.limit_val_batches=0", "validate_after_fit=false"))

@@ -8,10 +8,8 @@ run: the same command can succeed once the cause is gone).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 __all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError", "TrainingError", "StorageError",
-           "one_line", "error_line"]
+           "one_line"]
 
 
 class SlgcmError(Exception):
@@ -54,20 +52,3 @@ def one_line(message: object) -> str:
         last = [ln for ln in text.splitlines() if ln.strip()][-1]
         text = last.split(": ", 1)[1] if last.split(": ", 1)[0].rsplit(".", 1)[-1].endswith("Error") else last
     return " ".join(text.split())
-
-
-def error_line(exc: BaseException, out: str | Path | None = None) -> tuple[str, int]:
-    """The one-line message and exit status of an error: ``exc.exit_code`` for slgcm's, 1 for an OSError.
-
-    ``out``, the command's output (a file or the run's folder), names the disk of a full-disk error that does not
-    name its file (fsspec's and torch's writes do not).
-    """
-    if isinstance(exc, SlgcmError):
-        return one_line(exc), exc.exit_code
-    from slgcm.atomic import FULL, storage_error
-
-    if isinstance(exc, OSError) and exc.errno in FULL:
-        return str(storage_error(exc.filename or out or ".")), 1
-    if isinstance(exc, OSError):
-        return f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), 1
-    return one_line(f"{type(exc).__name__}: {exc}"), 1

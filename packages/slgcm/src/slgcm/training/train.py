@@ -15,7 +15,8 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from slgcm.errors import ConfigError, SlgcmError, error_line, one_line
+from slgcm.errors import ConfigError, SlgcmError, one_line
+from slgcm.exits import error_line
 
 __all__ = ["config_dir", "train", "main"]
 
@@ -24,7 +25,7 @@ def config_dir() -> Path:
     """Directory holding ``train.yaml`` (see the module docstring for the search order)."""
     env = os.environ.get("SLGCM_CONFIG_DIR")
     candidates = [Path(env)] if env else []
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # the slgcm package folder
     candidates.append(here / "configs")
     candidates += [p / "configs" for p in here.parents]
     for c in candidates:
@@ -74,7 +75,7 @@ def _silence_known_third_party_warnings() -> None:
 def _check_checkpoint(path) -> int:
     """``ckpt_path`` must name a checkpoint written by slgcm-train (checked before any training work); returns
     its ``global_step``."""
-    from slgcm.build import load_checkpoint
+    from slgcm.training.build import load_checkpoint
 
     p = Path(path)
     if not p.exists():
@@ -97,8 +98,8 @@ def _check_bounded(trainer_cfg) -> None:
 
 
 def _resolve_precision(cfg: DictConfig) -> str | None:
-    """Apply :func:`slgcm.precision.resolve_precision` to ``cfg.trainer.precision``; return the fallback note."""
-    from slgcm.precision import resolve_precision
+    """Apply :func:`slgcm.training.precision.resolve_precision` to ``cfg.trainer.precision``; return the fallback note."""
+    from slgcm.training.precision import resolve_precision
 
     asked = cfg.trainer.get("precision")
     precision, warning = resolve_precision(asked, cfg.trainer.get("accelerator"))
@@ -138,14 +139,14 @@ def train(cfg: DictConfig) -> float | None:
     import torch
     from hydra.utils import instantiate
 
-    from slgcm.build import build_module
-    from slgcm.callbacks import SyncLoggingStep
-    from slgcm.checkpointing import AtomicCheckpointIO, StopOnSigterm
-    from slgcm.loggers import ResumableCSVLogger
-    from slgcm.module import sync_logging_step
-    from slgcm.runtime import tune_process
+    from slgcm.training.build import build_module
+    from slgcm.training.callbacks import SyncLoggingStep
+    from slgcm.training.checkpointing import AtomicCheckpointIO, StopOnSigterm
+    from slgcm.training.loggers import ResumableCSVLogger
+    from slgcm.training.module import sync_logging_step
+    from slgcm.training.runtime import tune_process
 
-    # before any tensor work, so that torch's worker threads inherit the flush-to-zero mode (slgcm.runtime)
+    # before any tensor work, so that torch's worker threads inherit the flush-to-zero mode (slgcm.training.runtime)
     tune_process(flush_denormal=bool(cfg.get("flush_denormal", True)))
     seed = cfg.get("seed")
     if seed is None or isinstance(seed, bool) or not isinstance(seed, int):
@@ -215,7 +216,7 @@ def _validates_after_fit(cfg: DictConfig) -> bool:
 
 def _final_validation_logged(step: int, csv_logs) -> tuple[bool, dict | None]:
     """Whether some CSV log lacks a validation row at ``step`` (``validate_after_fit``'s), and the first log's."""
-    from slgcm.loggers import logged_row
+    from slgcm.training.loggers import logged_row
 
     rows = [logged_row(lg.metrics_path, step, "val/") for lg in csv_logs]
     return not all(rows), (rows[0] if rows else None)

@@ -14,7 +14,8 @@ from typing import Annotated
 
 import typer
 
-from slgcm.errors import ConfigError, SlgcmError, error_line
+from slgcm.errors import ConfigError, SlgcmError
+from slgcm.exits import error_line
 
 __all__ = ["export_app", "eval_app", "export_main", "eval_main", "EXIT_STATUS"]
 
@@ -51,7 +52,7 @@ def export(
     verify: Annotated[bool, VERIFY] = True,
 ) -> None:
     """Write linear-layer and LSTM activations, true and decoded poses per step (docs/activations.md)."""
-    from slgcm.export import export_activations
+    from slgcm.outputs.export import export_activations
 
     try:
         path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
@@ -78,9 +79,9 @@ def evaluate(
     verify: Annotated[bool, VERIFY] = True,
 ) -> None:
     """Path-integration accuracy: decoding error versus time step (a table and a plot), and the training curves."""
-    from slgcm.curves import metrics_beside, plot_training_curves, read_metrics
-    from slgcm.evaluate import evaluate as run_eval
-    from slgcm.evaluate import plot_errors, write_table
+    from slgcm.outputs.curves import metrics_beside, plot_training_curves, read_metrics
+    from slgcm.outputs.evaluate import evaluate as run_eval
+    from slgcm.outputs.evaluate import plot_errors, write_table
 
     try:
         if out.exists() and not out.is_dir():
@@ -119,7 +120,7 @@ def _stop_on_signals(prog: str) -> None:
 
 def run_app(app: typer.Typer, prog: str) -> None:
     """Run a typer app with the signal handling above; no writer outlives it unfinished."""
-    from slgcm.writers import abort_open_writers
+    from slgcm.outputs.writers import abort_open_writers
 
     _stop_on_signals(prog)
     try:

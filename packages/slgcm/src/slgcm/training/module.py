@@ -8,11 +8,11 @@ from collections.abc import Callable, Sequence
 import lightning as L
 import torch
 
-from slgcm.ensembles import HeadDirectionCells, PlaceCells
 from slgcm.errors import ConfigError, TrainingError
-from slgcm.loss import DEFAULT_DECAYED, l2_penalty, readout_cross_entropy
-from slgcm.model import Features, GridCellNet, NetOutput
-from slgcm.softmax import softmax
+from slgcm.model.cells import HeadDirectionCells, PlaceCells
+from slgcm.model.loss import DEFAULT_DECAYED, l2_penalty, readout_cross_entropy
+from slgcm.model.network import Features, GridCellNet, NetOutput
+from slgcm.model.softmax import softmax
 
 __all__ = ["GridCellModule", "NonFiniteWatch", "wrap_angle"]
 
@@ -61,7 +61,7 @@ def sync_logging_step(trainer) -> None:
 
 
 class GridCellModule(L.LightningModule):
-    """Train a :class:`~slgcm.model.GridCellNet` on place- and head-direction-cell targets.
+    """Train a :class:`~slgcm.model.network.GridCellNet` on place- and head-direction-cell targets.
 
     Parameters
     ----------
@@ -137,7 +137,7 @@ class GridCellModule(L.LightningModule):
         ``hd_loss_start_step`` on and 0 before it (:meth:`hd_weight`).
 
         ``readout_input`` (B, T, bottleneck_size) is ``features(batch).readout_input``; the readouts are applied
-        inside the fused loss (:func:`~slgcm.loss.readout_cross_entropy`)."""
+        inside the fused loss (:func:`~slgcm.model.loss.readout_cross_entropy`)."""
         loss_pc, loss_hd = readout_cross_entropy(
             readout_input, (self.net.pc_head, self.net.hd_head),
             (self.place.code(batch["target_pos"]), self.hd.code(batch["target_hd"])))

@@ -1,5 +1,4 @@
-"""Callbacks: activation snapshots during training (gridness-versus-training-time curves), and the logging step
-of a resumed run."""
+"""Activation snapshots during training: the files behind gridness-versus-training-time curves."""
 
 from __future__ import annotations
 
@@ -8,23 +7,10 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 
-from slgcm.export import export_meta, export_shapes, iter_split, run_network
-from slgcm.module import sync_logging_step
-from slgcm.writers import open_writer
+from slgcm.outputs.export import export_meta, export_shapes, iter_split, run_network
+from slgcm.outputs.writers import open_writer
 
-__all__ = ["ActivationSnapshots", "SyncLoggingStep"]
-
-
-class SyncLoggingStep(L.Callback):
-    """Set Lightning's logging step from ``global_step`` as each batch starts, before any other callback logs.
-
-    After some restores (a checkpoint saved after a validation, or as a batch started, which is where a SIGTERM
-    stops) Lightning's count is one ahead, and the learning-rate monitor, which logs as the batch starts, wrote
-    the first resumed row one step late. ``slgcm-train`` puts this callback first.
-    """
-
-    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
-        sync_logging_step(trainer)
+__all__ = ["ActivationSnapshots"]
 
 
 class ActivationSnapshots(L.Callback):

@@ -13,8 +13,8 @@ from typing import NamedTuple
 import torch
 from torch import nn
 
-from slgcm.dropout import BitDropout
 from slgcm.errors import ConfigError
+from slgcm.model.dropout import BitDropout
 
 __all__ = ["GridCellNet", "NetOutput", "Features", "INIT_SCHEMES"]
 
@@ -136,7 +136,7 @@ class GridCellNet(nn.Module):
 
     def features(self, ego_vel: torch.Tensor, pc0: torch.Tensor, hd0: torch.Tensor) -> Features:
         """LSTM states and linear-layer activations, without the readouts (the training loss applies them itself,
-        :func:`slgcm.loss.readout_cross_entropy`).
+        :func:`slgcm.model.loss.readout_cross_entropy`).
 
         Parameters
         ----------

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, IterableDataset, Sampler, get_worker_info
 
-from slgcm.dataset import (
+from slgcm.data.dataset import (
     TRAINING_FIELDS,
     Manifest,
     read_manifest,

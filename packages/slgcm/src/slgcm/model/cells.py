@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from slgcm.errors import ConfigError
-from slgcm.softmax import softmax
+from slgcm.model.softmax import softmax
 
 __all__ = ["PlaceCells", "HeadDirectionCells", "TARGET_TYPES"]
 
@@ -136,7 +136,7 @@ class PlaceCells(nn.Module):
                 return nn.functional.one_hot(a.argmax(-1), self.n_cells).to(torch.float32)
             # exp() of arguments below about −87 takes a slow path on x86 (10-40 times slower: the target softmax
             # took 3 times as long), and entries near e^−87 times a gradient of 1e-5 are float32 subnormals, slow
-            # again downstream (slgcm.runtime). Exponents more than 60 below their row's maximum are raised to
+            # again downstream (slgcm.training.runtime). Exponents more than 60 below their row's maximum are raised to
             # −60: at most N · e^−60 ≈ N · 9e-27 of the probability mass moves.
             if self.targets == "dos":
                 raw = self._centre_minus_surround(a)

@@ -9,7 +9,7 @@ from torch import nn
 from torch.autograd.function import once_differentiable
 
 from slgcm.errors import ConfigError
-from slgcm.softmax import log_softmax
+from slgcm.model.softmax import log_softmax
 
 __all__ = ["soft_cross_entropy", "readout_cross_entropy", "l2_penalty", "DEFAULT_DECAYED"]
 
@@ -74,7 +74,7 @@ class _ReadoutCE(torch.autograd.Function):
         for t, w, b in zip(targets, weights, biases, strict=True):
             # In z's dtype (bfloat16 under bf16 autocast, as nn.Linear would be), normalised in float32.
             # (.float() then log_softmax is twice as fast as log_softmax(..., dtype=float32) on a CPU)
-            # (slgcm.softmax: torch's CPU kernel is slow for the 12 head-direction cells)
+            # (slgcm.model.softmax: torch's CPU kernel is slow for the 12 head-direction cells)
             lp = log_softmax(torch.addmm(b.to(z.dtype), z, w.to(z.dtype).T).float())
             # (t * lp).sum() rather than a dot product: torch.sum's pairwise summation keeps the loss to ~5e-9
             # relative at 6.5 million terms, against 4e-5 for BLAS's dot

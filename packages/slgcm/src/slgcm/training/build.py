@@ -8,17 +8,43 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from slgcm.ensembles import HeadDirectionCells, PlaceCells
 from slgcm.errors import CheckpointError
-from slgcm.model import GridCellNet
+from slgcm.model.cells import HeadDirectionCells, PlaceCells
+from slgcm.model.network import GridCellNet
 
-__all__ = ["build_parts", "build_module", "load_checkpoint", "Loaded"]
+__all__ = ["build_parts", "build_module", "load_checkpoint", "Loaded", "MOVED_TARGETS", "current_targets"]
+
+
+#: Where the classes named by the ``_target_`` of a stored config lived before slgcm's modules moved into
+#: floors (model, data, training, outputs); checkpoints written before then still load.
+MOVED_TARGETS = {
+    "slgcm.model.GridCellNet": "slgcm.model.network.GridCellNet",
+    "slgcm.ensembles.PlaceCells": "slgcm.model.cells.PlaceCells",
+    "slgcm.ensembles.HeadDirectionCells": "slgcm.model.cells.HeadDirectionCells",
+    "slgcm.optim.TFRMSProp": "slgcm.model.optim.TFRMSProp",
+    "slgcm.module.GridCellModule": "slgcm.training.module.GridCellModule",
+    "slgcm.datamodule.TrajectoryDataModule": "slgcm.data.datamodule.TrajectoryDataModule",
+    "slgcm.checkpointing.StepCheckpoint": "slgcm.training.checkpointing.StepCheckpoint",
+    "slgcm.loggers.ResumableCSVLogger": "slgcm.training.loggers.ResumableCSVLogger",
+    "slgcm.callbacks.ActivationSnapshots": "slgcm.outputs.snapshots.ActivationSnapshots",
+}
+
+
+def current_targets(config: Any) -> Any:
+    """A copy of a stored run config (nested dicts and lists) with every moved ``_target_`` renamed."""
+    if isinstance(config, dict):
+        return {k: MOVED_TARGETS.get(v, v) if k == "_target_" and isinstance(v, str) else current_targets(v)
+                for k, v in config.items()}
+    if isinstance(config, list):
+        return [current_targets(v) for v in config]
+    return config
 
 
 def _cfg(cfg) -> DictConfig:
@@ -36,7 +62,7 @@ def build_parts(cfg, extent) -> tuple[PlaceCells, HeadDirectionCells, GridCellNe
 
 
 def build_module(cfg, extent, run_config: dict | None = None):
-    """The :class:`~slgcm.module.GridCellModule` of a run, with its optimiser and schedule as partials."""
+    """The :class:`~slgcm.training.module.GridCellModule` of a run, with its optimiser and schedule as partials."""
     cfg = _cfg(cfg)
     place, hd, net = build_parts(cfg, extent)
     optimizer = instantiate(cfg.optim)
@@ -81,7 +107,7 @@ def load_checkpoint(path: str | Path) -> Loaded:
     meta = ckpt.get("slgcm") if isinstance(ckpt, dict) else None
     if not meta or "config" not in meta:
         raise CheckpointError(f"expected a checkpoint written by slgcm-train, got {path} without an 'slgcm' section")
-    cfg = meta["config"]
+    cfg = current_targets(meta["config"])
     try:
         place, hd, net = build_parts(cfg, meta["extent"])
         state = ckpt["state_dict"]

@@ -16,7 +16,7 @@ it) are logged: a kill right after a checkpoint lost those rows for good, since 
 :class:`StepCheckpoint` saves a step that is followed by a validation (the default: checkpoints every
 ``val_check_interval`` steps) at the end of that validation, and has the loggers write what they hold first, so
 every row up to the checkpoint's step is on disk before the checkpoint is; a resumed run drops the rows after its
-checkpoint's step (:mod:`slgcm.loggers`) and logs them again, so none is lost and none doubled. A step saved
+checkpoint's step (:mod:`slgcm.training.loggers`) and logs them again, so none is lost and none doubled. A step saved
 without a validation after it (``trainer.limit_val_batches=0``, or ``every_n_train_steps`` that
 ``val_check_interval`` does not divide) is saved as Lightning does, and a kill right after it can still lose that
 one batch's training row.

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from slgcm.build import Loaded, load_checkpoint
-from slgcm.dataset import Manifest, iter_shard_blocks, read_manifest
-from slgcm.ensembles import HeadDirectionCells, PlaceCells
+from slgcm.data.dataset import Manifest, iter_shard_blocks, read_manifest
 from slgcm.errors import ConfigError
-from slgcm.model import GridCellNet
-from slgcm.softmax import softmax
-from slgcm.writers import open_writer
+from slgcm.model.cells import HeadDirectionCells, PlaceCells
+from slgcm.model.network import GridCellNet
+from slgcm.model.softmax import softmax
+from slgcm.outputs.writers import open_writer
+from slgcm.training.build import Loaded, load_checkpoint
 
 __all__ = ["EXPORT_FIELDS", "run_network", "iter_split", "export_activations", "export_shapes", "export_meta",
            "check_compatible", "mixture_weights", "target_mixture"]
@@ -129,7 +129,7 @@ def iter_split(manifest: Manifest, split: str, fields=EXPORT_FIELDS, block_rows:
                max_trajectories: int | None = None, velocity_field: str = "ego_vel",
                verify: bool = True) -> Iterator[dict]:
     """Blocks of at most ``block_rows`` trajectories of a split, in file order (bounded memory); each shard's
-    sha256 is checked first unless ``verify`` is false (:func:`slgcm.dataset.iter_shard_blocks`)."""
+    sha256 is checked first unless ``verify`` is false (:func:`slgcm.data.dataset.iter_shard_blocks`)."""
     read = tuple(velocity_field if f == "ego_vel" else f for f in fields)
     # traj_id is optional for foreign datasets; every other field is required and checked by the reader.
     read = tuple(f for f in read if f != "traj_id" or f in manifest.fields)

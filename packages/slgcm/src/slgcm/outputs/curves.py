@@ -30,7 +30,7 @@ def metrics_beside(ckpt: str | Path) -> Path | None:
 def read_metrics(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Each logged metric as ``(steps, values)``, sorted by step; rows without the metric are skipped.
 
-    A run resumed in its own directory keeps the rows logged before its checkpoint (:mod:`slgcm.loggers`);
+    A run resumed in its own directory keeps the rows logged before its checkpoint (:mod:`slgcm.training.loggers`);
     should a step still repeat, the last value logged for it wins.
     """
     try:

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from slgcm.atomic import atomic_path, save_figure
-from slgcm.build import Loaded, load_checkpoint
-from slgcm.dataset import read_manifest
+from slgcm.data.dataset import read_manifest
 from slgcm.errors import ConfigError
-from slgcm.export import check_compatible, iter_split, run_network
+from slgcm.outputs.export import check_compatible, iter_split, run_network
+from slgcm.training.build import Loaded, load_checkpoint
 
 __all__ = ["EvalResult", "evaluate", "write_table", "plot_errors"]
 
