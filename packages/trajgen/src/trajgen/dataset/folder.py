@@ -1,4 +1,4 @@
-"""What a dataset folder holds: its saved config, its shard receipts, and whether it may be written to."""
+"""Whether a dataset folder may be written to (it holds nothing but this dataset), and its saved config."""
 
 from __future__ import annotations
 
@@ -6,68 +6,11 @@ from pathlib import Path
 
 from trajgen.config import GenerationConfig, from_dict
 from trajgen.dataset.atomic import json_text, write_text
-from trajgen.dataset.checks import (
-    RECEIPT,
-    check,
-    check_shard_entry,
-    describe_path,
-    manifest_problem,
-    read_json,
-)
-from trajgen.dataset.plan import CONFIG_FILE, RECEIPTS, ShardSpec, plan_shards, receipt_path
-from trajgen.dataset.shards import sha256_of
+from trajgen.dataset.checks import describe_path, manifest_problem, read_json
+from trajgen.dataset.plan import CONFIG_FILE, FIX, RECEIPTS, plan_shards, read_receipt, receipt_path
 from trajgen.errors import ConfigError, DatasetError
 
 _TOP_LEVEL = {"manifest.json", "README.md", RECEIPTS, "train", "eval"}
-FIX = "choose another --out or delete that folder"
-
-
-def read_receipt(cfg: GenerationConfig, spec: ShardSpec, out: Path) -> tuple[dict | None, str | None]:
-    """The receipt of ``spec`` if it is well-formed, else (None, why it is not); (None, None) if absent.
-
-    Raises
-    ------
-    DatasetError
-        The receipt is well-formed but made with another config: the folder holds another dataset.
-    """
-    rp = receipt_path(out, spec)
-    try:
-        receipt = read_json(rp, "a shard receipt")
-        check(receipt, RECEIPT, "")
-        check_shard_entry(receipt, "")
-    except FileNotFoundError:
-        return None, None
-    except DatasetError as exc:
-        return None, f"{exc}; its shard is made again"
-    except ValueError as exc:
-        return None, f"{rp} (a shard receipt) is malformed ({exc}); its shard is made again"
-    if receipt["config_hash"] != cfg.content_hash():
-        raise DatasetError(f"{out} holds shards of another dataset (config hash differs in {rp.name}); {FIX}")
-    first = spec.global_index * cfg.per_shard
-    want = {"path": spec.path, "split": spec.split, "index": spec.index, "global_index": spec.global_index,
-            "n_trajectories": cfg.per_shard, "traj_id_first": first, "traj_id_last": first + cfg.per_shard - 1,
-            "seed": {"entropy": cfg.seed, "spawn_key": [spec.global_index]}}  # fmt: skip
-    wrong = [k for k, v in want.items() if receipt[k] != v]
-    if wrong:
-        return None, f"{rp} does not describe its shard ({wrong[0]} is {receipt[wrong[0]]!r}); its shard is made again"
-    return receipt, None
-
-
-def verified_receipt(
-    cfg: GenerationConfig, spec: ShardSpec, out: Path, *, check_hash: bool = True, notes: list | None = None
-) -> dict | None:
-    """The receipt of a finished shard whose file matches it, or None if the shard must be (re)made.
-
-    A malformed receipt counts as none (``notes`` gets why); one of another config raises DatasetError.
-    """
-    receipt, problem = read_receipt(cfg, spec, out)
-    if problem and notes is not None:
-        notes.append(problem)
-    if receipt is None or not (out / spec.path).is_file() or (out / spec.path).stat().st_size != receipt["bytes"]:
-        return None
-    if check_hash and sha256_of(out / spec.path) != receipt["sha256"]:
-        return None
-    return receipt
 
 
 def _saved_config(out: Path) -> tuple[GenerationConfig | None, str | None]:

@@ -16,44 +16,29 @@ import numpy as np
 
 from trajgen.config import GenerationConfig
 from trajgen.dataset.atomic import remove_stale_temps, write_json
-from trajgen.dataset.folder import check_folder, load_config, read_receipt, save_config, verified_receipt
+from trajgen.dataset.card import write_card
+from trajgen.dataset.folder import check_folder, save_config
 from trajgen.dataset.lock import describe_holders, file_lock, folder_lock, is_locked, meta_lock, read_holders
+from trajgen.dataset.manifest import current_manifest, finalize
 from trajgen.dataset.plan import (
     CONFIG_FILE,
     RECEIPTS,
     ShardSpec,
+    make_receipt,
     parse_shard_range,
     plan_shards,
     receipt_path,
     shard_lock_path,
+    shard_metadata,
     shard_seed,
+    verified_receipt,
 )
-from trajgen.dataset.schema import SCHEMA_VERSION
 from trajgen.dataset.shards import write_shard
 from trajgen.dataset.workers import run_parallel
 from trajgen.errors import ConfigError, DatasetError
 from trajgen.recorder import draw_episodes, make_backend, record
 
 KINEMATIC_BATCH = 4096  # trajectories stepped together by the kinematic backend: cache-sized, bounds memory
-
-__all__ = [
-    "CONFIG_FILE",
-    "RECEIPTS",
-    "ShardSpec",
-    "check_folder",
-    "generate",
-    "generate_shard",
-    "load_config",
-    "make_shard_arrays",
-    "parse_shard_range",
-    "plan_shards",
-    "read_receipt",
-    "receipt_path",
-    "save_config",
-    "shard_seed",
-    "verified_receipt",
-]
-
 
 _WORKER_BACKEND: dict = {}  # one physics world per process, reused across its shards
 
@@ -110,27 +95,8 @@ def generate_shard(cfg: GenerationConfig, spec: ShardSpec, out: Path, progress=N
         for path in (out / spec.path, receipt_path(out, spec)):  # only we write this shard now: leftovers are stale
             remove_stale_temps(path)
         arrays = make_shard_arrays(cfg, spec, progress)
-        seed = shard_seed(cfg.seed, spec.global_index)
-        meta = {
-            "schema_version": SCHEMA_VERSION,
-            "split": spec.split,
-            "shard_index": spec.global_index,
-            "seed": f"{cfg.seed}/{spec.global_index}",
-        }
-        digest, size = write_shard(out / spec.path, arrays, cfg.format, meta)
-        receipt = {
-            "split": spec.split,
-            "index": spec.index,
-            "global_index": spec.global_index,
-            "path": spec.path,
-            "n_trajectories": cfg.per_shard,
-            "seed": {"entropy": seed.entropy, "spawn_key": list(seed.spawn_key)},
-            "sha256": digest,
-            "bytes": size,
-            "traj_id_first": int(arrays["traj_id"][0]),
-            "traj_id_last": int(arrays["traj_id"][-1]),
-            "config_hash": cfg.content_hash(),
-        }
+        digest, size = write_shard(out / spec.path, arrays, cfg.format, shard_metadata(cfg, spec))
+        receipt = make_receipt(cfg, spec, sha256=digest, size=size)
         write_json(receipt_path(out, spec), receipt)
         return receipt
 
@@ -139,28 +105,8 @@ def _shard_task(cfg: GenerationConfig, spec: ShardSpec, out: str, progress=None)
     return generate_shard(cfg, spec, Path(out), progress=progress)
 
 
-def _manifest_is_current(out: Path, cfg: GenerationConfig, receipts: list[dict], name: str | None) -> dict | None:
-    """The manifest in ``out`` if it already describes exactly these shards with this config, else None."""
-    from trajgen.dataset.manifest import load_manifest
-
-    try:
-        m = load_manifest(out)
-    except DatasetError:
-        return None
-    same = (
-        m["config"] == cfg.to_dict()
-        and m["dataset_version"] == cfg.dataset_version
-        and (name is None or m["name"] == name)
-        and [(s["path"], s["sha256"]) for s in m["shards"]] == [(r["path"], r["sha256"]) for r in receipts]
-    )
-    return m if same else None
-
-
 def _finish(out: Path, cfg: GenerationConfig, verified: dict, name: str | None, ranged: bool, notes: list) -> dict | None:
     """Write the card and manifest if every shard is finished and they are not current already."""
-    from trajgen.dataset.card import write_card
-    from trajgen.dataset.manifest import finalize
-
     receipts = []
     for s in plan_shards(cfg):
         r = verified.get(s.path)
@@ -169,7 +115,7 @@ def _finish(out: Path, cfg: GenerationConfig, verified: dict, name: str | None, 
         if r is None:
             return None
         receipts.append(r)
-    current = _manifest_is_current(out, cfg, receipts, name)
+    current = current_manifest(out, cfg, receipts, name)
     if current is not None:
         if not (out / "README.md").is_file():
             write_card(out, current)

@@ -11,9 +11,9 @@ import numpy as np
 
 from trajgen.config import GenerationConfig, from_dict
 from trajgen.dataset.atomic import write_json
+from trajgen.dataset.card import write_card
 from trajgen.dataset.checks import MANIFEST, describe_path, manifest_problem
-from trajgen.dataset.folder import verified_receipt
-from trajgen.dataset.plan import plan_shards
+from trajgen.dataset.plan import plan_shards, verified_receipt
 from trajgen.dataset.schema import SCHEMA_VERSION, concrete_shape, field_specs
 from trajgen.dataset.shards import read_shard, sha256_of
 from trajgen.errors import ConfigError, DatasetError
@@ -87,8 +87,6 @@ def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verif
     hashed a second time. The caller holds the folder's locks (:mod:`trajgen.dataset.lock`): ``generate`` and
     ``trajgen manifest`` do.
     """
-    from trajgen.dataset.card import write_card
-
     out = Path(out)
     verified = verified or {}
     receipts, missing = [], []
@@ -147,6 +145,21 @@ def load_manifest(out: Path) -> dict:
     if problem:
         raise DatasetError(f"{problem}; rebuild it with `trajgen manifest {out}`")
     return m
+
+
+def current_manifest(out: Path, cfg: GenerationConfig, receipts: list[dict], name: str | None) -> dict | None:
+    """The manifest in ``out`` if it already describes exactly these shards with this config, else None."""
+    try:
+        m = load_manifest(out)
+    except DatasetError:
+        return None
+    same = (
+        m["config"] == cfg.to_dict()
+        and m["dataset_version"] == cfg.dataset_version
+        and (name is None or m["name"] == name)
+        and [(s["path"], s["sha256"]) for s in m["shards"]] == [(r["path"], r["sha256"]) for r in receipts]
+    )
+    return m if same else None
 
 
 def config_of(manifest: dict) -> GenerationConfig:
