@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Iterator
+from typing import Any, cast
 
 import lightning as L
 import numpy as np
@@ -210,12 +211,14 @@ class _EpochLoader(DataLoader):
 
     def __iter__(self):
         epoch, skip = self.position()
-        target = self.sampler if isinstance(self.sampler, BatchIndexSampler) else self.dataset
-        if epoch is not None:
-            target.set_epoch(epoch)
-        if isinstance(target, BatchIndexSampler):
-            target.skip = skip
+        sampler = self.sampler
+        if isinstance(sampler, BatchIndexSampler):  # memory mode: the sampler shuffles
+            if epoch is not None:
+                sampler.set_epoch(epoch)
+            sampler.skip = skip
             return super().__iter__()
+        if epoch is not None:  # stream mode: the dataset shuffles its shards
+            cast(ShardStream, self.dataset).set_epoch(epoch)
         it = super().__iter__()
         for _ in range(skip):
             if next(it, None) is None:
@@ -330,7 +333,7 @@ class TrajectoryDataModule(L.LightningDataModule):
 
     def _loader(self, split: str, batch_size: int, train: bool) -> DataLoader:
         rank, world = self._rank()
-        common = dict(num_workers=self.num_workers, pin_memory=False)
+        common: dict[str, Any] = dict(num_workers=self.num_workers, pin_memory=False)
         if self.split_mode(split) == "memory":
             arrays = self.load_split(split)
             n = len(arrays[self.fields[0]])

@@ -6,6 +6,7 @@ NumPy array with the trajectory as the first axis.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Iterator, Sequence
@@ -171,10 +172,9 @@ class _Malformed(Exception):
 
 def _number(raw: dict, key: str, kind: type, *, positive: bool = True):
     v = raw.get(key)
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
-    if kind is int:
-        ok = ok and float(v) == int(v)
-    if not ok or (positive and v <= 0):
+    ok = (isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+          and (kind is not int or float(v) == int(v)) and not (positive and v <= 0))
+    if not ok:
         raise _Malformed(f"{'a positive ' if positive else 'a '}{kind.__name__} {key!r}, got {v!r}")
     return kind(v)
 
@@ -352,7 +352,7 @@ def verify_shard(manifest: Manifest, shard: ShardInfo) -> None:
                            "(slgcm-export/-eval: --no-verify) to read a dataset without checksums")
     digest = hashlib.sha256()
     with open(shard.path, "rb") as f:
-        for chunk in iter(lambda f=f: f.read(1 << 22), b""):
+        for chunk in iter(functools.partial(f.read, 1 << 22), b""):
             digest.update(chunk)
     if digest.hexdigest() != shard.sha256:
         raise DatasetError(

@@ -57,6 +57,9 @@ class PlaceCells(nn.Module):
     The LSTM's initial state is computed from the same code at the starting position.
     """
 
+    centres: torch.Tensor  # (N, 2) float32, metres (a buffer)
+    extent: torch.Tensor  # (2, 2) float32, metres: [[xmin, xmax], [ymin, ymax]] (a buffer)
+
     def __init__(self, n_cells: int, sigma_m: float, extent, seed: int, targets: str = "softmax",
                  surround_scale: float = 2.0, sigma_ref_side_m: float | None = None):
         super().__init__()
@@ -166,6 +169,8 @@ class HeadDirectionCells(nn.Module):
     Targets are the von Mises-mixture posterior of Banino et al. 2018, Eq. 2,
     ``softmax_j(κ cos(φ − μ_j))``.
     """
+
+    directions: torch.Tensor  # (N,) float32, radians (a buffer)
 
     def __init__(self, n_cells: int, kappa: float, seed: int):
         super().__init__()

@@ -11,6 +11,9 @@ masks reproducible.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 import torch
 from torch import nn
@@ -52,11 +55,11 @@ class BitDropout(nn.Dropout):
             self._rng = np.random.default_rng([int(torch.randint(0, 2**62, (1,)).item()), rank])
         return self._rng
 
-    def rng_state(self) -> dict | None:
+    def rng_state(self) -> Mapping[str, Any] | None:
         """State of the mask generator (``None`` before first use), stored in checkpoints for exact resumes."""
         return None if self._rng is None else self._rng.bit_generator.state
 
-    def set_rng_state(self, state: dict | None) -> None:
+    def set_rng_state(self, state: Mapping[str, Any] | None) -> None:
         """Restore a state from :meth:`rng_state` (``None``: seed afresh from torch's RNG at next use)."""
         if state is None:
             self._rng = None
@@ -74,6 +77,7 @@ class BitDropout(nn.Dropout):
             np.left_shift(bits, 1, out=bits)  # 0 or 2 = 1 / (1 - p): the multiplier itself, in uint8
             return torch.from_numpy(bits).view(shape)
         raw = torch.from_numpy(np.frombuffer(rng.bytes(n), dtype=np.uint8).copy())
+        assert self._threshold is not None  # forward() takes torch's dropout when p is not a multiple of 1/256
         return (raw < self._threshold).view(shape)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

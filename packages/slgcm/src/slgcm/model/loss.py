@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import torch
 from torch import nn
@@ -92,7 +93,9 @@ class _ReadoutCE(torch.autograd.Function):
         saved = ctx.saved_tensors
         z, targets, weights, logps = saved[0], saved[1 : k + 1], saved[k + 1 : 2 * k + 1], saved[2 * k + 1 :]
         rows = z.shape[0]
-        dz, dws, dbs = None, [None] * k, [None] * k
+        dz: torch.Tensor | None = None
+        dws: list[torch.Tensor | None] = [None] * k
+        dbs: list[torch.Tensor | None] = [None] * k
         for j, (g, t, w, lp) in enumerate(zip(grads, targets, weights, logps, strict=True)):
             if g is None:
                 continue
@@ -156,4 +159,5 @@ def l2_penalty(net: nn.Module, weight_decay: float, names: Sequence[str] = DEFAU
         raise ConfigError(f"expected weight-decay parameter names among {sorted(params)}, got unknown {missing}")
     if weight_decay == 0 or not names:
         return torch.zeros((), device=next(net.parameters()).device)
-    return weight_decay * 0.5 * sum((params[n] ** 2).sum() for n in names)
+    # Python's sum (0 + t1 + t2 + ...) rather than a stacked reduction, whose order would change the last bits
+    return cast(torch.Tensor, weight_decay * 0.5 * sum((params[n] ** 2).sum() for n in names))

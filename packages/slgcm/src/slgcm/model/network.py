@@ -8,7 +8,7 @@ t = 0 (Eqs. 3 and 4 of the paper).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import torch
 from torch import nn
@@ -114,7 +114,7 @@ class GridCellNet(nn.Module):
                         m.bias.zero_()
         h = self.hidden_size
         # PyTorch gate order is (input, forget, cell, output).
-        self.lstm.bias_ih_l0[h : 2 * h] += self.forget_bias
+        cast(torch.Tensor, self.lstm.bias_ih_l0)[h : 2 * h] += self.forget_bias
 
     def initial_state(self, pc0: torch.Tensor, hd0: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """LSTM state at t = 0 from the codes of the starting pose.

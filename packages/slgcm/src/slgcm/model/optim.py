@@ -67,7 +67,10 @@ class TFRMSProp(Optimizer):
                 if not state:
                     state["ms"] = torch.full_like(p, group["initial_ms"], memory_format=torch.preserve_format)
                     state["mom"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-                params.append(p), grads.append(p.grad), mss.append(state["ms"]), moms.append(state["mom"])
+                params.append(p)
+                grads.append(p.grad)
+                mss.append(state["ms"])
+                moms.append(state["mom"])
             if not params:
                 continue
             # One multi-tensor kernel per operation instead of a Python loop over parameters.

@@ -233,6 +233,7 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
             arrays = run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k)
             writer.write(arrays)
             if null_writer is not None:
+                assert weights is not None  # drawn with the null writer
                 null_writer.write({"activations": target_mixture(loaded.place, arrays["positions"], weights),
                                    **{k: arrays[k] for k in ("positions", "headings", "traj_id")}})
         # the null first: an export under its final name always has its null beside it (experiment.sh skips the

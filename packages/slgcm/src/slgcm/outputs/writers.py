@@ -71,6 +71,14 @@ class ActivationWriter:
         if self.room_factor:
             check_free_space(self.out, self.room_factor * expected_bytes(self.n, shapes) + 2**20)
 
+    def _write(self, block: dict[str, np.ndarray], start: int, k: int) -> None:
+        """Write ``k`` trajectories of ``block`` at rows ``start:start + k`` (each format's own)."""
+        raise NotImplementedError
+
+    def _close(self) -> None:
+        """Finish the temporary file (each format's own)."""
+        raise NotImplementedError
+
     def write(self, block: dict[str, np.ndarray]) -> None:
         k = len(next(iter(block.values())))
         if self.done + k > self.n:

@@ -25,6 +25,7 @@ one batch's training row.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import torch
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
@@ -70,8 +71,8 @@ class StepCheckpoint(ModelCheckpoint):
     save, including ``trainer.save_checkpoint`` outside this callback, the loggers write what they hold.
     """
 
-    def __init__(self, *args, every_n_train_steps: int | None = None, **kwargs):
-        super().__init__(*args, every_n_train_steps=every_n_train_steps, **kwargs)
+    def __init__(self, *, every_n_train_steps: int | None = None, **kwargs: Any):
+        super().__init__(every_n_train_steps=every_n_train_steps, **kwargs)
         self._every = int(every_n_train_steps or 0)
         self._due_after_validation = False
 

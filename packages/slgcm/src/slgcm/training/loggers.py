@@ -14,6 +14,7 @@ import csv
 import io
 import os
 from pathlib import Path
+from typing import cast
 
 from lightning.pytorch.core.saving import save_hparams_to_yaml
 from lightning.pytorch.loggers import CSVLogger
@@ -129,8 +130,8 @@ class ResumableCSVLogger(CSVLogger):
 
     @property
     @rank_zero_experiment
-    def experiment(self) -> ExperimentWriter:
+    def experiment(self) -> _KeepingWriter:
         if self._experiment is None:
             self._fs.makedirs(self.root_dir, exist_ok=True)
             self._experiment = _KeepingWriter(self.log_dir, keep_steps_before=self.keep_steps_before)
-        return self._experiment
+        return cast(_KeepingWriter, self._experiment)  # the base class types it as Lightning's own writer

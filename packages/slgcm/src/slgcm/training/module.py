@@ -13,6 +13,7 @@ from slgcm.model.cells import HeadDirectionCells, PlaceCells
 from slgcm.model.loss import DEFAULT_DECAYED, l2_penalty, readout_cross_entropy
 from slgcm.model.network import Features, GridCellNet, NetOutput
 from slgcm.model.softmax import softmax
+from slgcm.training.lightning_internals import logging_step_loop
 
 __all__ = ["GridCellModule", "NonFiniteWatch", "wrap_angle"]
 
@@ -55,9 +56,7 @@ def sync_logging_step(trainer) -> None:
     came before its increment), so the rows of a resumed run would be logged one step late; see
     :meth:`GridCellModule.on_train_batch_start`.
     """
-    loop = trainer.fit_loop.epoch_loop
-    if hasattr(loop, "_batches_that_stepped"):
-        loop._batches_that_stepped = trainer.global_step
+    logging_step_loop(trainer)._batches_that_stepped = trainer.global_step
 
 
 class GridCellModule(L.LightningModule):
@@ -94,6 +93,8 @@ class GridCellModule(L.LightningModule):
         Resolved run configuration, stored in every checkpoint (``checkpoint["slgcm"]``) for export.
     """
 
+    input_noise_std: torch.Tensor  # (3,) float32: std of the noise added to each velocity input (a buffer)
+
     def __init__(self, net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, optimizer: Callable,
                  scheduler: Callable | None = None, weight_decay: float = 0.0,
                  decayed: Sequence[str] = DEFAULT_DECAYED, input_noise_std: Sequence[float] = (0.0, 0.0, 0.0),
@@ -118,6 +119,14 @@ class GridCellModule(L.LightningModule):
         #: non-CPU devices and checks every step on a CPU; True always defers (the tests use it on a CPU); False
         #: checks every step everywhere
         self.defer_loss_check: bool | None = None
+
+    @property
+    def attached_trainer(self) -> L.Trainer | None:
+        """The Trainer running this module, or ``None`` when it is used on its own (e.g. in a test)."""
+        try:
+            return self.trainer
+        except RuntimeError:  # Lightning: "... is not attached to a `Trainer`"
+            return None
 
     def features(self, batch: dict[str, torch.Tensor]) -> Features:
         """LSTM states and linear-layer activations for a batch (keys ``init_pos``, ``init_hd``, ``ego_vel``);
@@ -153,7 +162,8 @@ class GridCellModule(L.LightningModule):
         validation inside ``fit`` uses the weight of the step it follows; a separate ``Trainer.validate`` starts
         at step 0 and so leaves the term out when ``hd_loss_start_step`` > 0 (slgcm's own export and eval never
         use this loss)."""
-        step = self._trainer.global_step if self._trainer is not None else 0
+        trainer = self.attached_trainer
+        step = trainer.global_step if trainer is not None else 0
         return self.hd_loss_weight if step >= self.hd_loss_start_step else 0.0
 
     @torch.no_grad()
@@ -170,14 +180,17 @@ class GridCellModule(L.LightningModule):
         # increment): every row of a resumed run was then one step late, and no train row was written at all
         # (they are logged when (step + 1) % log_every_n_steps == 0, Lightning writes when its count + 1 is).
         # With one optimiser the count is global_step, so it is set from it.
-        if self._trainer is not None:
-            sync_logging_step(self._trainer)
+        trainer = self.attached_trainer
+        if trainer is not None:
+            sync_logging_step(trainer)
 
     def training_step(self, batch, batch_idx):
         terms = self.losses(batch, self.features(batch).readout_input)
-        trainer = self._trainer
+        trainer = self.attached_trainer
         step = trainer.global_step if trainer is not None else 0
-        log_now = trainer is None or (step + 1) % max(1, trainer.log_every_n_steps) == 0
+        # log_every_n_steps is set on the Trainer by Lightning's logger connector (checked by check_trainer)
+        every = trainer.log_every_n_steps if trainer is not None else 1  # type: ignore[attr-defined]
+        log_now = trainer is None or (step + 1) % max(1, every) == 0
         # Stop at the first non-finite loss: every later step and checkpoint would be NaN too. Reading the flag
         # is free on a CPU but waits for the whole queued step on an accelerator, so there it is recorded on the
         # device and read on logged steps and before every checkpoint.

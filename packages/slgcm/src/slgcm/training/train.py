@@ -11,6 +11,7 @@ import contextlib
 import os
 import sys
 from pathlib import Path
+from typing import Any, cast
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
@@ -37,7 +38,7 @@ def config_dir() -> Path:
     )
 
 
-def _slgcm_cause(exc: BaseException) -> SlgcmError | None:
+def _slgcm_cause(exc: BaseException | None) -> SlgcmError | None:
     while exc is not None:
         if isinstance(exc, SlgcmError):
             return exc
@@ -142,6 +143,7 @@ def train(cfg: DictConfig) -> float | None:
     from slgcm.training.build import build_module
     from slgcm.training.callbacks import SyncLoggingStep
     from slgcm.training.checkpointing import AtomicCheckpointIO, StopOnSigterm
+    from slgcm.training.lightning_internals import check_lightning, check_trainer
     from slgcm.training.loggers import ResumableCSVLogger
     from slgcm.training.module import sync_logging_step
     from slgcm.training.runtime import tune_process
@@ -152,12 +154,13 @@ def train(cfg: DictConfig) -> float | None:
     if seed is None or isinstance(seed, bool) or not isinstance(seed, int):
         raise ConfigError(f"expected an integer seed, got {seed!r}; set seed=... (0 is fine)")
     _check_bounded(cfg.trainer)
+    check_lightning()
     resume_step = _check_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else 0
     precision_note = _resolve_precision(cfg)
     _single_console_log()
     _silence_known_third_party_warnings()
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
-    run_config = OmegaConf.to_container(cfg, resolve=True)
+    run_config = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
     if precision_note:
         run_config["precision_fallback"] = precision_note
     datamodule = instantiate(cfg.data)
@@ -183,6 +186,7 @@ def train(cfg: DictConfig) -> float | None:
     trainer = instantiate(cfg.trainer, callbacks=[SyncLoggingStep(), *callbacks, StopOnSigterm()],
                           logger=loggers or False,
                           plugins=[AtomicCheckpointIO()])
+    check_trainer(trainer)
     for lg in loggers:
         lg.log_hyperparams(run_config)
     torch.set_float32_matmul_precision("high")
@@ -286,7 +290,7 @@ def _task(cfg: DictConfig) -> float | None:
     except Exception as exc:
         from hydra.errors import InstantiationException
 
-        cause = _slgcm_cause(exc)
+        cause: SlgcmError | str | None = _slgcm_cause(exc)
         if cause is None and isinstance(exc, InstantiationException):
             # e.g. trainer.accelerator=gpu on a machine without one: the message is the useful part.
             root = exc.__cause__ or exc
