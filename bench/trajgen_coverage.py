@@ -14,9 +14,10 @@ import dataclasses
 
 import numpy as np
 
+from trajgen.backends import make_backend
 from trajgen.config import EnvConfig, PolicyConfig
 from trajgen.dataset.manifest import occupancy_coverage
-from trajgen.recorder import draw_episodes, make_backend, record
+from trajgen.recorder import draw_episodes, record
 
 
 def run(cfg: EnvConfig, n: int, seed: int = 0):
@@ -25,15 +26,14 @@ def run(cfg: EnvConfig, n: int, seed: int = 0):
         return record(make_backend(cfg, n), draws, cfg), None
     backend = make_backend(cfg)
     parts, contacts = [], 0
-    husky = backend.husky
-    step = husky.step
+    step = backend.step
 
     def counting_step(v, w):  # count steps that end in contact with a wall
         nonlocal contacts
         step(v, w)
-        contacts += husky.wall_contacts() > 0
+        contacts += backend.wall_contacts() > 0
 
-    husky.step = counting_step
+    backend.step = counting_step  # type: ignore[method-assign]  # counting wrapper on this one instance
     for i in range(n):
         parts.append(record(backend, draws[i : i + 1], cfg))
     backend.close()

@@ -21,9 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from trajgen.backends import make_backend
 from trajgen.config import EnvConfig, GenerationConfig, PhysicsConfig
 from trajgen.dataset import generate
-from trajgen.recorder import draw_episodes, make_backend, record
+from trajgen.recorder import draw_episodes, record
 
 
 def physics_rate(cfg: EnvConfig, n: int) -> tuple[float, float]:

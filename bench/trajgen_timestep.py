@@ -18,8 +18,9 @@ import time
 
 import numpy as np
 
+from trajgen.backends import make_backend
 from trajgen.config import ArenaConfig, EnvConfig, PhysicsConfig
-from trajgen.recorder import EpisodeDraws, make_backend, record
+from trajgen.recorder import EpisodeDraws, record
 
 
 def drive(cfg: EnvConfig, proposals: np.ndarray):

@@ -38,7 +38,7 @@ def test_field_identities_hold(backend):
     cfg = EnvConfig(backend=backend, n_steps=30)
     n = 50 if backend == "kinematic" else 2
     draws = draw_episodes(np.random.default_rng(0), n, cfg)
-    from trajgen.recorder import make_backend
+    from trajgen.backends import make_backend
 
     if backend == "kinematic":
         f = record(make_backend(cfg, n), draws, cfg)

@@ -10,8 +10,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from trajgen.backends import Backend, make_backend
 from trajgen.config import N_ACTIONS, EnvConfig, action_to_cmd_ang, from_dict, replace_path
-from trajgen.recorder import draw_start, heading32, make_backend, step_velocities
+from trajgen.odometry import STRAIGHT, LatencyQueue, Odometry, heading32, step_velocities
+from trajgen.recorder import draw_start
 
 
 class HuskySquareEnv(gym.Env):
@@ -90,14 +92,14 @@ class HuskySquareEnv(gym.Env):
             }
             odometry.update(noisy)
         self.observation_space = spaces.Dict(odometry)
-        self._backend = None
+        self._backend: Backend | None = None
         self._pos = np.zeros((2, 2))  # previous and current position
         self._hd = np.zeros(2)
-        self._odom = None
-        self._latency = [3] * config.noise.latency_steps
+        self._odom: Odometry | None = None
+        self._latency = LatencyQueue(config.noise.latency_steps, STRAIGHT)
         self._t = 0
 
-    def _ensure_backend(self):
+    def _ensure_backend(self) -> Backend:
         if self._backend is None:
             gui = self.render_mode == "human" and self.config.backend == "physics"
             if gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -124,8 +126,9 @@ class HuskySquareEnv(gym.Env):
         p, h = backend.poses()
         self._pos = np.repeat(p, 2, axis=0)
         self._hd = np.repeat(h, 2)
-        self._odom = (p[0].copy(), float(h[0])) if self.config.noise.enabled else None
-        self._latency = [3] * self.config.noise.latency_steps
+        noise = self.config.noise
+        self._odom = Odometry(p[0], float(h[0]), noise, self.config.dt_s) if noise.enabled else None
+        self._latency = LatencyQueue(noise.latency_steps, STRAIGHT)
         self._t = 0
         return self._observation(0.0, 0.0, advance_odometry=False), {"cmd_ang": 0.0}
 
@@ -135,16 +138,16 @@ class HuskySquareEnv(gym.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"action: expected an integer in [0, {N_ACTIONS - 1}], got {action!r}")
         backend = self._ensure_backend()
-        self._latency.append(int(action))
-        applied = self._latency.pop(0)
+        applied = self._latency.push(int(action))
         backend.step(self.config.robot.forward_speed_mps, np.array([action_to_cmd_ang(applied)]))
         p, h = backend.poses()
         self._pos = np.stack([self._pos[1], p[0]])
         self._hd = np.array([self._hd[1], h[0]])
         lin_vel, ang_vel = step_velocities(self._pos, self._hd, self.config.dt_s)
         info = {"cmd_ang": float(action_to_cmd_ang(int(action))), "applied_cmd_ang": float(action_to_cmd_ang(applied))}
-        if hasattr(backend, "husky"):
-            info["wall_contacts"] = backend.husky.wall_contacts()
+        contacts = backend.wall_contacts()
+        if contacts is not None:  # the physics backend; the kinematic one has no wall bodies
+            info["wall_contacts"] = contacts
         if self.render_mode == "human":
             self.render()
         self._t += 1
@@ -159,20 +162,13 @@ class HuskySquareEnv(gym.Env):
             "yaw_rate": np.array([yaw_rate], dtype=np.float32),
         }
         if self._odom is not None:
-            pos, hd = self._odom
             v = w = 0.0
             if advance_odometry:
-                nc, dt = self.config.noise, self.config.dt_s
                 z = self.np_random.standard_normal(2)
-                v = lin_vel + z[0] * (nc.lin_vel_rel_std * abs(lin_vel) + nc.lin_vel_std_mps)
-                w = yaw_rate + z[1] * (nc.ang_vel_rel_std * abs(yaw_rate) + nc.ang_vel_std_radps)
-                mid = hd + w * dt / 2
-                pos = pos + v * dt * np.array([np.cos(mid), np.sin(mid)])
-                hd = hd + w * dt
-                self._odom = (pos, hd)
+                v, w = self._odom.step(lin_vel, yaw_rate, z[0], z[1])
             obs.update(
-                odom_position=pos.astype(np.float32),
-                odom_heading=np.array([heading32(hd)], dtype=np.float32),
+                odom_position=self._odom.pos.astype(np.float32),
+                odom_heading=np.array([heading32(self._odom.hd)], dtype=np.float32),
                 odom_lin_vel=np.array([v], dtype=np.float32),
                 odom_yaw_rate=np.array([w], dtype=np.float32),
             )
@@ -180,12 +176,7 @@ class HuskySquareEnv(gym.Env):
 
     def render(self):
         if self.render_mode == "rgb_array":
-            backend = self._ensure_backend()
-            if hasattr(backend, "husky"):
-                return backend.husky.render_top_down()
-            from trajgen.plots import top_down_image
-
-            return top_down_image(self.config, self._pos[1], self._hd[1])
+            return self._ensure_backend().render_top_down()
         return None
 
     def close(self):

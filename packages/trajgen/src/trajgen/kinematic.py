@@ -10,17 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 from trajgen.config import EnvConfig
-
-
-def wrap_angle(a):
-    """Wrap angle(s) ``a`` (rad) to [−π, π)."""
-    a = np.asarray(a, dtype=np.float64)
-    out = a - (2 * np.pi) * np.round(a / (2 * np.pi))  # 3x faster than np.remainder; lands in [−π, π]
-    return np.where(out >= np.pi, out - 2 * np.pi, out)
+from trajgen.plots import top_down_image
 
 
 class KinematicHusky:
-    """``n`` independent unicycles in the arena, stepped together.
+    """``n`` independent unicycles in the arena, stepped together (a :class:`~trajgen.backends.Backend`).
 
     Parameters
     ----------
@@ -58,6 +52,14 @@ class KinematicHusky:
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Current positions (n, 2) m and headings (n,) rad (not wrapped; add 2πk freely)."""
         return self.pos.copy(), self.hd.copy()
+
+    def wall_contacts(self) -> None:
+        """None: the walls are limits on the robot centre here, not bodies that the robot touches."""
+        return None
+
+    def render_top_down(self, size: int = 320) -> np.ndarray:
+        """The first robot in the arena, drawn with numpy (:func:`~trajgen.plots.top_down_image`)."""
+        return top_down_image(self.config, self.pos[0], float(self.hd[0]), size=size)
 
     def close(self) -> None:
         pass

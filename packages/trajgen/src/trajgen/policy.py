@@ -8,6 +8,8 @@ occupancy; measured coverage figures are in docs/trajgen.md.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from trajgen.config import N_ACTIONS, ArenaConfig, PolicyConfig, action_to_cmd_ang
@@ -16,7 +18,7 @@ _ACTIONS = np.arange(N_ACTIONS)
 _CMDS = action_to_cmd_ang(_ACTIONS)  # (7,) rad/s
 
 
-def wall_distance(x, y, half_m: float):
+def wall_distance(x: np.ndarray, y: np.ndarray, half_m: float) -> np.ndarray:
     """Distance (m) from the point(s) (``x``, ``y``) to the nearest wall of the square [−half_m, half_m]²."""
     return half_m - np.maximum(np.abs(x), np.abs(y))
 
@@ -83,13 +85,16 @@ class WallAvoidingRandomPolicy:
         # action that ends farther out, which is what gets a robot out of a corner.
         return d.min(axis=-1) + 0.25 * d[..., -1]
 
-    def choose(self, z: np.ndarray, u: np.ndarray, proposal: np.ndarray, queued=()) -> np.ndarray:
+    def choose(
+        self, z: np.ndarray, u: np.ndarray, proposal: np.ndarray, queued: Iterable[np.ndarray] = ()
+    ) -> np.ndarray:
         """Actions (n,) int8 for robots at z = x + iy (n,) complex, m, with unit headings u = e^{ih} (n,).
 
         ``queued`` lists the (n,) actions that actuation latency will still apply before the one chosen now
         takes effect; the override decides from the pose predicted after them, or it would act too late.
         """
-        if len(queued):
+        queued = tuple(queued)
+        if queued:
             step = self._offsets(1)[:, 0]
             rotate = np.exp(1j * _CMDS * self.dt_s * self.config.yaw_gain)
             for a in queued:
@@ -106,7 +111,9 @@ class WallAvoidingRandomPolicy:
         out[idx] = np.argmax(score, axis=1).astype(np.int8)
         return out
 
-    def __call__(self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray, queued=()) -> np.ndarray:
+    def __call__(
+        self, pos: np.ndarray, hd: np.ndarray, proposal: np.ndarray, queued: Iterable[np.ndarray] = ()
+    ) -> np.ndarray:
         """Actions (n,) int8 for robots at ``pos`` (n, 2) m with heading ``hd`` (n,) rad, given proposals (n,)."""
         pos = np.asarray(pos, dtype=np.float64)
         z, u = pos[:, 0] + 1j * pos[:, 1], np.exp(1j * np.asarray(hd))

@@ -7,16 +7,21 @@ conventions (datasets/FORMAT.md). All randomness of a batch of episodes is drawn
 
 from __future__ import annotations
 
-from collections import deque
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
+from trajgen.backends import Backend
 from trajgen.config import EnvConfig, action_to_cmd_ang
-from trajgen.kinematic import KinematicHusky, wrap_angle
+from trajgen.kinematic import KinematicHusky
+from trajgen.odometry import STRAIGHT, LatencyQueue, ego_velocity, heading32, odometry_fields, step_velocities
 from trajgen.policy import WallAvoidingRandomPolicy
 
-_STRAIGHT = 3  # the action with zero angular velocity, applied while a latency queue fills
+#: What :func:`record_stepwise` asks for the actions (n,) of a step: ``policy(pos (n, 2), hd (n,), proposals
+#: (n,), queued)``, ``queued`` being the actions that latency will still apply first (as
+#: :meth:`WallAvoidingRandomPolicy.__call__ <trajgen.policy.WallAvoidingRandomPolicy.__call__>`).
+Policy = Callable[[np.ndarray, np.ndarray, np.ndarray, Iterable[np.ndarray]], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -65,10 +70,9 @@ def make_policy(config: EnvConfig) -> WallAvoidingRandomPolicy:
     )
 
 
-def record(backend, draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.ndarray]:
+def record(backend: Backend, draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.ndarray]:
     """Run ``len(draws.start_pos)`` episodes in lockstep on ``backend`` and return their fields.
 
-    ``backend`` has ``reset(pos (n, 2), hd (n,))``, ``step(v, omega (n,))`` and ``poses() -> (pos, hd)``.
     A :class:`~trajgen.kinematic.KinematicHusky` takes a fused path (same model, complex arithmetic, about
     twice as fast; the two agree to 1e-9 m, tested).
     """
@@ -77,8 +81,8 @@ def record(backend, draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.ndar
     return record_stepwise(backend, draws, config)
 
 
-def _latency_queue(n: int, steps: int) -> deque:
-    return deque([np.full(n, _STRAIGHT, dtype=np.int8)] * steps)
+def _latency_queue(n: int, steps: int) -> LatencyQueue[np.ndarray]:
+    return LatencyQueue(steps, np.full(n, STRAIGHT, dtype=np.int8))
 
 
 def record_kinematic(draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.ndarray]:
@@ -107,8 +111,7 @@ def record_kinematic(draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.nda
         zt = z[:, t]
         a = policy.choose(zt, u, draws.proposals[:, t], queue)
         actions[:, t] = a
-        queue.append(a)
-        b = applied[:, t] = queue.popleft()
+        b = applied[:, t] = queue.push(a)
         zn = zt + u * advance[b]
         if np.abs(zn.real).max() > limit or np.abs(zn.imag).max() > limit:  # a wall stops the centre
             zn = np.clip(zn.real, -limit, limit) + 1j * np.clip(zn.imag, -limit, limit)
@@ -119,10 +122,15 @@ def record_kinematic(draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.nda
     return trajectory_fields(pos, hd, actions, config, applied=applied, noise=draws.noise)
 
 
-def record_stepwise(backend, draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.ndarray]:
-    """The generic loop: ask the policy, step the backend, read the poses, one control period at a time."""
+def record_stepwise(
+    backend: Backend, draws: EpisodeDraws, config: EnvConfig, *, policy: Policy | None = None
+) -> dict[str, np.ndarray]:
+    """The generic loop: ask the policy, step the backend, read the poses, one control period at a time.
+
+    ``policy`` defaults to the config's :class:`~trajgen.policy.WallAvoidingRandomPolicy`.
+    """
     n, T = draws.proposals.shape
-    policy = make_policy(config)
+    policy = make_policy(config) if policy is None else policy
     pos = np.empty((n, T + 1, 2))
     hd = np.empty((n, T + 1))
     actions = np.empty((n, T), dtype=np.int8)
@@ -133,49 +141,10 @@ def record_stepwise(backend, draws: EpisodeDraws, config: EnvConfig) -> dict[str
     for t in range(T):
         a = policy(pos[:, t], hd[:, t], draws.proposals[:, t], queue)
         actions[:, t] = a
-        queue.append(a)
-        applied[:, t] = queue.popleft()
+        applied[:, t] = queue.push(a)
         backend.step(config.robot.forward_speed_mps, action_to_cmd_ang(applied[:, t]))
         pos[:, t + 1], hd[:, t + 1] = backend.poses()
     return trajectory_fields(pos, hd, actions, config, applied=applied, noise=draws.noise)
-
-
-def step_velocities(pos: np.ndarray, hd: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Mean forward speed and yaw rate of each step from consecutive poses.
-
-    Parameters
-    ----------
-    pos : (..., T+1, 2) float, metres
-    hd : (..., T+1) float, radians
-    dt : float, seconds
-
-    Returns
-    -------
-    lin_vel : (..., T) float, m/s, signed by the displacement's projection on the step's mean heading
-    ang_vel : (..., T) float, rad/s, the wrapped heading change over dt
-    """
-    dpos = np.diff(pos, axis=-2)
-    dhd = wrap_angle(np.diff(hd, axis=-1))
-    mid = hd[..., :-1] + dhd / 2
-    along = dpos[..., 0] * np.cos(mid) + dpos[..., 1] * np.sin(mid)
-    sign = np.where(along < 0, -1.0, 1.0)
-    return sign * np.hypot(dpos[..., 0], dpos[..., 1]) / dt, dhd / dt
-
-
-def ego_velocity(lin_vel: np.ndarray, ang_vel: np.ndarray, dt: float, dtype=np.float32) -> np.ndarray:
-    """The network input (..., T, 3) of ``dtype``: [lin_vel, sin(ang_vel·dt), cos(ang_vel·dt)]."""
-    out = np.empty((*np.shape(lin_vel), 3), dtype=dtype)
-    turn = ang_vel * dt
-    out[..., 0] = lin_vel
-    out[..., 1] = np.sin(turn)
-    out[..., 2] = np.cos(turn)
-    return out
-
-
-def heading32(a: np.ndarray) -> np.ndarray:
-    """Wrap to [−π, π) and cast to float32 without rounding up to +π."""
-    out = np.asarray(wrap_angle(a), dtype=np.float32)
-    return np.where(out >= np.float32(np.pi), -np.float32(np.pi), out)
 
 
 def trajectory_fields(pos, hd, actions, config: EnvConfig, *, applied=None, noise=None) -> dict[str, np.ndarray]:
@@ -194,61 +163,7 @@ def trajectory_fields(pos, hd, actions, config: EnvConfig, *, applied=None, nois
         "cmd_ang": action_to_cmd_ang(actions).astype(np.float32),
     }
     if config.noise.enabled:
-        out.update(odometry(pos[:, 0], hd[:, 0], lin_vel, ang_vel, noise, config))
+        out.update(odometry_fields(pos[:, 0], hd[:, 0], lin_vel, ang_vel, noise, config))
     if config.noise.latency_steps:
         out["applied_cmd_ang"] = action_to_cmd_ang(applied).astype(np.float32)
     return out
-
-
-def odometry(init_pos, init_hd, lin_vel, ang_vel, z, config: EnvConfig) -> dict[str, np.ndarray]:
-    """Noisy odometry: velocity-model noise on (v, ω), dead-reckoned from the true start pose.
-
-    ``z`` (n, T, 2) are standard normals; the noise std is ``rel·|true value| + floor`` for each channel.
-    """
-    nc, dt = config.noise, config.dt_s
-    v = lin_vel + z[..., 0] * (nc.lin_vel_rel_std * np.abs(lin_vel) + nc.lin_vel_std_mps)
-    w = ang_vel + z[..., 1] * (nc.ang_vel_rel_std * np.abs(ang_vel) + nc.ang_vel_std_radps)
-    hd = init_hd[:, None] + np.cumsum(w * dt, axis=1)
-    mid = hd - w * dt / 2
-    pos = init_pos[:, None, :] + np.cumsum(np.stack([np.cos(mid), np.sin(mid)], axis=-1) * (v * dt)[..., None], axis=1)
-    return {
-        "odom_pos": pos.astype(np.float32),
-        "odom_hd": heading32(hd),
-        "odom_lin_vel": v.astype(np.float32),
-        "odom_ang_vel": w.astype(np.float32),
-        "odom_ego_vel": ego_velocity(v, w, dt),
-    }
-
-
-class PhysicsBatch:
-    """Adapts a one-robot :class:`~trajgen.physics.PhysicsHusky` to the batch backend interface (n = 1)."""
-
-    def __init__(self, husky):
-        self.husky = husky
-
-    def reset(self, pos, hd):
-        pos = np.asarray(pos).reshape(-1, 2)
-        if len(pos) != 1:
-            raise ValueError(f"the physics backend steps one robot at a time; got {len(pos)} start poses")
-        self.husky.reset(float(pos[0, 0]), float(pos[0, 1]), float(np.asarray(hd).reshape(-1)[0]))
-
-    def step(self, v, omega):
-        self.husky.step(v, float(np.asarray(omega).reshape(-1)[0]))
-
-    def poses(self):
-        x, y, yaw = self.husky.pose()
-        return np.array([[x, y]]), np.array([yaw])
-
-    def close(self):
-        self.husky.close()
-
-
-def make_backend(config: EnvConfig, n: int = 1, *, gui: bool = False):
-    """A batch backend for ``config.backend``: ``KinematicHusky(n)`` or a one-robot physics world."""
-    if config.backend == "kinematic":
-        from trajgen.kinematic import KinematicHusky
-
-        return KinematicHusky(config, n)
-    from trajgen.physics import PhysicsHusky
-
-    return PhysicsBatch(PhysicsHusky(config, gui=gui))

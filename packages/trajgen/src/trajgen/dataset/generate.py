@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trajgen.backends import Backend, make_backend
 from trajgen.config import GenerationConfig
 from trajgen.dataset.atomic import remove_stale_temps, write_json
 from trajgen.dataset.card import write_card
@@ -36,11 +37,11 @@ from trajgen.dataset.plan import (
 from trajgen.dataset.shards import write_shard
 from trajgen.dataset.workers import run_parallel
 from trajgen.errors import ConfigError, DatasetError
-from trajgen.recorder import draw_episodes, make_backend, record
+from trajgen.recorder import draw_episodes, record
 
 KINEMATIC_BATCH = 4096  # trajectories stepped together by the kinematic backend: cache-sized, bounds memory
 
-_WORKER_BACKEND: dict = {}  # one physics world per process, reused across its shards
+_WORKER_BACKEND: dict[str, Backend] = {}  # one physics world per process, reused across its shards
 
 
 @atexit.register
@@ -51,7 +52,7 @@ def _close_backends() -> None:
     _WORKER_BACKEND.clear()
 
 
-def _backend_for(cfg: GenerationConfig, n: int):
+def _backend_for(cfg: GenerationConfig, n: int) -> Backend:
     if cfg.env.backend == "kinematic":
         return make_backend(cfg.env, n)
     key = cfg.content_hash()
