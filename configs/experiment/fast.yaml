@@ -18,10 +18,10 @@ data:
 cells:
   place:
     n_cells: 512
-    # 0.30 m in a 6.4 m arena, given per 2.2 m box like the other presets so that it scales with the arena
-    # (0.103125 = 0.30 * 2.2 / 6.4); the pattern spacing follows it (0.35 m gave 0.38-0.43 of the side)
-    sigma_m: 0.103125
-    sigma_ref_side_m: 2.2
+    # 0.30 m in the 6.4 m arena, scaled by side / 6.4 in another arena; the pattern spacing follows it
+    # (0.35 m gave 0.38-0.43 of the side)
+    sigma_m: 0.30
+    sigma_ref_side_m: 6.4
 optim:
   lr: 1.0e-3
 model:

@@ -1,6 +1,6 @@
 # @package _global_
-# The Gaussian-target recipe, `fast` until 2026-12-15: the most grid-like linear units soonest on a 2-core CPU, but
-# box-scale ones (docs/slgcm.md, "How fast was chosen"), plus head-direction units; `fast` is now the recipe that
+# The Gaussian-target recipe, `fast` before the difference-of-softmaxes one: the most grid-like linear units
+# soonest on a 2-core CPU, but box-scale ones (docs/slgcm.md, "How fast was chosen"), plus head-direction units; `fast` is now the recipe that
 # gives multi-field patterns (fast.yaml).
 # Adam lr 1e-3, value clipping 1e-3, batch 10 (emergence is limited by updates, not samples), Gaussian place
 # cells with DeepMind's 0.01 m width in a 2.2 m box scaled to the arena, 12 HD cells, snapshots for gridness

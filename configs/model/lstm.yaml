@@ -22,7 +22,7 @@ input_noise_std: [0.0, 0.0, 0.0]
 # place weight: they allow only ~0.1 nats of gain over their marginal (docs/slgcm.md)
 pc_loss_weight: 1.0
 hd_loss_weight: 1.0
-# training step from which the head-direction term counts (0: from the start; see docs/results.md section 6)
+# training step from which the head-direction term counts (0: from the start; see docs/results.md, "The `fast` recipe")
 hd_loss_start_step: 0
 # decoded position = mean centre of the k most probable place cells (Sorscher: 3)
 decode_k: 3

@@ -1,7 +1,9 @@
 """The real Hydra configs compose, every preset instantiates, and the common overrides do what users expect."""
 
 import lightning as L
+import numpy as np
 import pytest
+import torch
 from hydra.utils import instantiate
 
 from slgcm.errors import ConfigError
@@ -118,3 +120,43 @@ def test_cosine_schedule_needs_a_step_budget(compose_cfg, dataset_parquet):
                       "trainer.max_epochs=1")
     with pytest.raises(ConfigError, match="T_max"):
         train(cfg)
+
+
+@pytest.mark.parametrize("preset", ["fast", "fast_hd", "demo"])
+def test_fast_sigma_given_at_6_4_m_gives_the_targets_of_the_old_per_2_2_m_value(compose_cfg, dataset_parquet, preset):
+    """`fast` once gave σ as 0.103125 per 2.2 m (= 0.30 m at 6.4 m); given as 0.30 per 6.4 m, the 6.4 m arena's
+    place cells, their centres and their targets are the same bytes."""
+    cfg = compose_cfg(f"experiment={preset}", f"data.root={dataset_parquet}")
+    assert (cfg.cells.place.sigma_m, cfg.cells.place.sigma_ref_side_m) == (0.30, 6.4)
+    extent = [[-3.2, 3.2], [-3.2, 3.2]]
+    new = build_module(cfg, extent).place
+    cfg.cells.place.sigma_m, cfg.cells.place.sigma_ref_side_m = 0.103125, 2.2
+    old = build_module(cfg, extent).place
+    assert new.sigma_m == old.sigma_m == 0.3
+    assert torch.equal(new.centres, old.centres)
+    pos = torch.as_tensor(np.random.default_rng(0).uniform(-3.2, 3.2, (500, 2)), dtype=torch.float32)
+    assert new.code(pos).numpy().tobytes() == old.code(pos).numpy().tobytes()
+
+
+def test_the_preset_table_in_the_docs_lists_every_option_each_preset_sets():
+    """docs/slgcm.md's table is what scripts/preset_options.py reads from configs/experiment/, row for row."""
+    import importlib.util
+
+    path = config_dir().parent / "scripts" / "preset_options.py"
+    spec = importlib.util.spec_from_file_location("preset_options", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.documented() == mod.table()
+    rows = [r.split(" | ") for r in mod.table().splitlines()[2:]]
+    # an independent count: every leaf key and every group override of every preset file appears once
+    import yaml
+
+    def leaves(node):
+        return sum(leaves(v) for v in node.values()) if isinstance(node, dict) else 1
+
+    want = 0
+    for f in sorted((config_dir() / "experiment").glob("*.yaml")):
+        raw = yaml.safe_load(f.read_text())
+        want += sum(1 for d in raw.pop("defaults", []) if isinstance(d, dict)) + leaves(raw)
+    assert len(rows) == want
+    assert ["| ", "", "`cells.place.sigma_m`", "`0.3` |"] in rows  # fast's σ, 0.30 m in the 6.4 m arena

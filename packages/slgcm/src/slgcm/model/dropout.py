@@ -26,7 +26,7 @@ class _MaskMul(torch.autograd.Function):
     def forward(ctx, x, mask, scale):
         # One conversion of the mask to x's dtype, shared by forward and backward: a product of two tensors of one
         # dtype is vectorised, a mixed uint8 one is not (converting first made forward + backward 0.77-0.94 times
-        # as long, docs/benchmarks.md), for a saved multiplier 2 (bf16) or 4 (fp32) times the uint8 mask's size.
+        # as long, docs/benchmarks-history.md), for a saved multiplier 2 (bf16) or 4 (fp32) times the uint8 mask's size.
         # A uint8 mask already holds the scale (p = 0.5: values 0 and 2).
         m = mask.to(x.dtype)
         if mask.dtype != torch.uint8:

@@ -3,7 +3,7 @@
 On a CPU, ``torch.softmax`` and ``torch.log_softmax`` vectorise along the softmax axis, so an axis shorter than
 the vector width runs one row at a time: for (25,600, 12) float32 arrays they took 5.7 ms each on one thread (3.3
 on two), against about 1 ms for the same values from reductions that vectorise across rows (the row maximum,
-``exp``, the row sum; docs/benchmarks.md). The algorithm is torch's own (shift by the row maximum, then normalise),
+``exp``, the row sum; docs/benchmarks-history.md). The algorithm is torch's own (shift by the row maximum, then normalise),
 so the results agree to rounding (within 4e-7 for probabilities, 2e-6 for log-probabilities, in float32), though
 not bit for bit. Other axes, devices and dtypes, and inputs that need a gradient, go to torch.
 """

@@ -87,7 +87,7 @@ class GridCellModule(L.LightningModule):
         Training step from which the head-direction term counts (weight 0 before it; default 0: from the start).
         With difference-of-softmaxes targets even a small head-direction term stops the place loss from being
         learned, but added once the place code has formed it keeps the code and gives head-direction units
-        (docs/results.md, section 6).
+        (docs/results.md, "The `fast` recipe").
     scheduler_interval : {"step", "epoch"}
     run_config : dict or None
         Resolved run configuration, stored in every checkpoint (``checkpoint["slgcm"]``) for export.
