@@ -217,7 +217,8 @@ def probe_ddp(data: Path, B: int, steps: int) -> None:
 def parquet_read_rate(data: Path) -> tuple[float, float]:
     """Trajectories/s of reading every train shard (all training fields) and of the memory-mode DataLoader."""
     from slgcm.data.datamodule import TrajectoryDataModule
-    from slgcm.data.dataset import TRAINING_FIELDS, read_manifest, read_shard
+    from slgcm.data.manifest import TRAINING_FIELDS, read_manifest
+    from slgcm.data.shards import read_shard
 
     m = read_manifest(data)
     t = time.perf_counter()

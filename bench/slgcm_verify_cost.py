@@ -19,7 +19,8 @@ from pathlib import Path
 
 from slgcm_train_speed import write_parquet_dataset
 
-from slgcm.data.dataset import TRAINING_FIELDS, check_values, read_manifest, read_shard
+from slgcm.data.manifest import TRAINING_FIELDS, read_manifest
+from slgcm.data.shards import check_values, read_shard
 
 
 def load(m, shards, verify: bool) -> float:

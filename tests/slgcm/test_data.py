@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from slgcm.data.datamodule import BatchIndexSampler, ShardStream, TrajectoryDataModule
-from slgcm.data.dataset import TRAINING_FIELDS, read_manifest, read_shard, verify_checksums
+from slgcm.data.manifest import TRAINING_FIELDS, read_manifest
+from slgcm.data.shards import read_shard, verify_checksums
 from slgcm.errors import ConfigError, DatasetError
 
 

@@ -16,7 +16,7 @@ import pytest
 import torch
 
 from slgcm.data.datamodule import TrajectoryDataModule
-from slgcm.data.dataset import read_manifest
+from slgcm.data.manifest import read_manifest
 from slgcm.errors import CheckpointError
 from slgcm.outputs.evaluate import evaluate
 from slgcm.outputs.export import export_activations

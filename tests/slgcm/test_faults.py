@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import torch
 
-from slgcm.data.dataset import read_manifest
+from slgcm.data.manifest import read_manifest
 from slgcm.errors import DatasetError, StorageError
 from slgcm.training.train import train
 
@@ -420,7 +420,7 @@ def test_non_finite_values_are_refused(make_dataset):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from slgcm.data.dataset import read_shard
+    from slgcm.data.shards import read_shard
 
     root = make_dataset("nan")
     m = read_manifest(root)

@@ -13,8 +13,8 @@ GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 
 WHERE = {
     "GridCellNet": "slgcm.model.network", "PlaceCells": "slgcm.model.cells",
-    "HeadDirectionCells": "slgcm.model.cells", "read_manifest": "slgcm.data.dataset",
-    "Manifest": "slgcm.data.dataset", "TrajectoryDataModule": "slgcm.data.datamodule",
+    "HeadDirectionCells": "slgcm.model.cells", "read_manifest": "slgcm.data.manifest",
+    "Manifest": "slgcm.data.manifest", "TrajectoryDataModule": "slgcm.data.datamodule",
     "GridCellModule": "slgcm.training.module", "train": "slgcm.training.train",
     "load_checkpoint": "slgcm.training.build", "Loaded": "slgcm.training.build",
     "export_activations": "slgcm.outputs.export", "evaluate": "slgcm.outputs.evaluate",

@@ -227,7 +227,8 @@ def test_a_run_resumed_in_its_own_directory_keeps_its_earlier_csv_rows(compose_c
 @pytest.mark.slow
 def test_overfits_a_tiny_dataset(compose_cfg, make_dataset, tmp_path):
     """16 training trajectories in one full batch: the KL divergence to the targets falls at least 4-fold."""
-    from slgcm.data.dataset import read_manifest, read_shard
+    from slgcm.data.manifest import read_manifest
+    from slgcm.data.shards import read_shard
     from slgcm.training.build import build_parts
 
     root = make_dataset(n_train_shards=1, n_eval_shards=1, per_shard=16, T=20)

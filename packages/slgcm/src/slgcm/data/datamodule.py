@@ -23,12 +23,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, IterableDataset, Sampler, get_worker_info
 
-from slgcm.data.dataset import (
-    TRAINING_FIELDS,
-    Manifest,
-    read_manifest,
-    read_shard,
-)
+from slgcm.data.manifest import TRAINING_FIELDS, Manifest, read_manifest
+from slgcm.data.shards import read_shard
 from slgcm.errors import ConfigError
 
 __all__ = ["TrajectoryDataModule", "BatchIndexSampler", "ArrayBatches", "ShardStream"]

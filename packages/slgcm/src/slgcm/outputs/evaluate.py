@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from slgcm.atomic import atomic_path, save_figure
-from slgcm.data.dataset import read_manifest
+from slgcm.data.manifest import read_manifest
 from slgcm.errors import ConfigError
 from slgcm.outputs.export import check_compatible, iter_split, run_network
 from slgcm.training.build import Loaded, load_checkpoint

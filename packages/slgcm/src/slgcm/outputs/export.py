@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from slgcm.data.dataset import Manifest, iter_shard_blocks, read_manifest
+from slgcm.data.manifest import Manifest, read_manifest
+from slgcm.data.shards import iter_shard_blocks
 from slgcm.errors import ConfigError
 from slgcm.model.cells import HeadDirectionCells, PlaceCells
 from slgcm.model.network import GridCellNet
@@ -129,7 +130,7 @@ def iter_split(manifest: Manifest, split: str, fields=EXPORT_FIELDS, block_rows:
                max_trajectories: int | None = None, velocity_field: str = "ego_vel",
                verify: bool = True) -> Iterator[dict]:
     """Blocks of at most ``block_rows`` trajectories of a split, in file order (bounded memory); each shard's
-    sha256 is checked first unless ``verify`` is false (:func:`slgcm.data.dataset.iter_shard_blocks`)."""
+    sha256 is checked first unless ``verify`` is false (:func:`slgcm.data.shards.iter_shard_blocks`)."""
     read = tuple(velocity_field if f == "ego_vel" else f for f in fields)
     # traj_id is optional for foreign datasets; every other field is required and checked by the reader.
     read = tuple(f for f in read if f != "traj_id" or f in manifest.fields)
