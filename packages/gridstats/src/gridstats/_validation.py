@@ -7,10 +7,15 @@ Every check raises :class:`GridstatsInputError` (a ``ValueError``) with a messag
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["GridstatsInputError", "GridstatsWarning"]
+__all__ = ["GridstatsInputError", "GridstatsWarning", "Extent"]
+
+# ((xmin, xmax), (ymin, ymax)) in metres, with min < max: what check_extent returns.
+Extent = tuple[tuple[float, float], tuple[float, float]]
 
 
 class GridstatsInputError(ValueError):
@@ -25,7 +30,7 @@ def warn(message: str) -> None:
     warnings.warn(message, GridstatsWarning, stacklevel=3)
 
 
-def as_float_array(x, *, name: str, min_ndim: int = 1) -> np.ndarray:
+def as_float_array(x: Any, *, name: str, min_ndim: int = 1) -> NDArray[np.floating]:
     """Return ``x`` as a floating array, keeping float32 as is (it halves memory on big inputs)."""
     try:
         arr = np.asarray(x)
@@ -42,7 +47,7 @@ def as_float_array(x, *, name: str, min_ndim: int = 1) -> np.ndarray:
     return arr
 
 
-def check_maps(maps, *, name: str = "ratemaps") -> np.ndarray:
+def check_maps(maps: ArrayLike, *, name: str = "ratemaps") -> NDArray[np.float64]:
     """Return maps as float64 (..., ny, nx) with ny, nx >= 2."""
     arr = as_float_array(maps, name=name, min_ndim=2)
     if arr.shape[-1] < 2 or arr.shape[-2] < 2:
@@ -57,7 +62,7 @@ def check_maps(maps, *, name: str = "ratemaps") -> np.ndarray:
     return arr.astype(np.float64, copy=False)
 
 
-def check_extent(extent, *, name: str = "extent") -> tuple[tuple[float, float], tuple[float, float]]:
+def check_extent(extent: Any, *, name: str = "extent") -> Extent:
     """Return ((xmin, xmax), (ymin, ymax)) as floats, with min < max."""
     try:
         arr = np.asarray(extent, dtype=np.float64)
@@ -74,7 +79,7 @@ def check_extent(extent, *, name: str = "extent") -> tuple[tuple[float, float], 
     return (float(arr[0, 0]), float(arr[0, 1])), (float(arr[1, 0]), float(arr[1, 1]))
 
 
-def check_bins(bins, *, name: str = "bins") -> tuple[int, int]:
+def check_bins(bins: Any, *, name: str = "bins") -> tuple[int, int]:
     """Return (ny, nx) from an int or a pair."""
     b = np.atleast_1d(np.asarray(bins))
     if b.size == 1:
@@ -84,7 +89,7 @@ def check_bins(bins, *, name: str = "bins") -> tuple[int, int]:
     return int(b[0]), int(b[1])
 
 
-def check_positive(value, *, name: str, allow_zero: bool = False) -> float:
+def check_positive(value: Any, *, name: str, allow_zero: bool = False) -> float:
     v = float(value)
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"

@@ -82,11 +82,11 @@ def _check_common(nan_mode, sigma):
 
 
 def _check_table_out(out: Path) -> None:
-    from .io import _what_is_there, check_output_folder
+    from ._files import check_output_folder, what_is_there
 
     if out.suffix.lower() not in (".parquet", ".csv"):
         raise _CliError(f"expected --out ending in .parquet or .csv, got {out.name!r}")
-    there = _what_is_there(out)
+    there = what_is_there(out)
     if there not in (None, "no file"):
         raise _CliError(f"expected --out to name a table file, got {there} at {out}; "
                         f"name a file, e.g. {out / 'scores.parquet'}")  # fmt: skip
@@ -96,9 +96,9 @@ def _check_table_out(out: Path) -> None:
 def _make_out_dir(out: Path) -> None:
     """Create the --out directory of plot and report, or say what stands in its way (before any work)."""
     from ._atomic import output_error
-    from .io import _what_is_there, blocking_parent
+    from ._files import blocking_parent, what_is_there
 
-    there = _what_is_there(out)
+    there = what_is_there(out)
     if there == "a directory":
         return
     if there != "no file":
@@ -115,7 +115,7 @@ def _make_out_dir(out: Path) -> None:
 
 
 def _check_figures(extras) -> None:
-    from .io import check_input_file
+    from ._files import check_input_file
 
     for f in extras:
         check_input_file(f, "--figure to name an existing .png file")

@@ -17,10 +17,11 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from scipy import sparse
 
-from . import _rotation
+from ._binning import bin_size
+from ._rotation import prefilter, rotation_operator
 from ._validation import GridstatsInputError, check_maps, warn
 from .autocorr import batch_size, sac_batch
-from .peaks import _PEAK_NAMES, _bin_size, _peaks_batch
+from .peaks import PEAK_NAMES, peaks_batch
 
 __all__ = ["grid_scores", "ring_correlations", "ANGLES"]
 
@@ -44,8 +45,8 @@ def _geometry(n, inner, outer):
     # rotate90_source gives where a quarter turn reads from; we need the bin that lands on `half`.
     r, q = np.unravel_index(half, (M, M))
     inv90 = (M - 1 - q) * M + r
-    op = _rotation.rotation_operator(M, _INTERPOLATED[0], half)
-    ops = [op] + [_rotation.rotation_operator(M, a, half) for a in _INTERPOLATED[1:]]
+    op = rotation_operator(M, _INTERPOLATED[0], half)
+    ops = [op] + [rotation_operator(M, a, half) for a in _INTERPOLATED[1:]]
     A = sparse.vstack(ops).tocsr()
     # An annulus without bins (maps of 2 x 2 bins) gives NaN through a NaN area, not an error.
     area = np.where(K.sum(axis=1) > 0, K.sum(axis=1), np.nan)
@@ -107,7 +108,7 @@ def _ring_batch(b, geom, correlation, symmetric=False):
     if not symmetric:
         # Symmetrise so that the half-annulus sums equal half of the full ones exactly.
         b = 0.5 * (b + b[:, ::-1, ::-1])
-    coef = _rotation.prefilter(b).reshape(b.shape[0], -1)
+    coef = prefilter(b).reshape(b.shape[0], -1)
     # Units last everywhere below: the sparse product and the gathers then read contiguous rows.
     rot = A @ np.ascontiguousarray(coef.T)  # (3h, B)
     bT = np.ascontiguousarray(b.reshape(b.shape[0], -1).T)
@@ -228,7 +229,7 @@ def grid_scores(
     inner_radius, outer = _check_radii(inner_radius, outer_radii)
     geom = _geometry(n, inner_radius, outer)
     radii = np.asarray(outer)
-    bw, bh = _bin_size(extent, (n, n))
+    bw, bh = bin_size(extent, (n, n))
     # 1 % of aspect turns angles by at most ~0.3 degrees: below that (e.g. an extent taken from the
     # positions' min and max) a warning would be noise.
     if np.isfinite(bw) and abs(bw / bh - 1) > 0.01:
@@ -236,7 +237,7 @@ def grid_scores(
         warn(f"bins are {bw:.4g} m x {bh:.4g} m (x, y), not square: score_60 and score_90 rotate the SAC in "
              "bin units and are distorted; spacing and orientation are in metres; use bins that match the "
              "arena's aspect for gridness")  # fmt: skip
-    names = ("score_60", "score_90", "mask_60", "mask_90") + _PEAK_NAMES
+    names = ("score_60", "score_90", "mask_60", "mask_90") + PEAK_NAMES
     res = {k: np.empty(flat.shape[0]) for k in names}
     step = batch_size(M)
 
@@ -253,7 +254,7 @@ def grid_scores(
         for key, (best, k) in (("60", _best(s60, radii)), ("90", _best(s90, radii))):
             best[dead] = k[dead] = np.nan
             res["score_" + key][sl], res["mask_" + key][sl] = best, k
-        peaks = _peaks_batch(sb, bw, bh, 2.0, 0.0, 0.25)
+        peaks = peaks_batch(sb, bw, bh, 2.0, 0.0, 0.25)
         for key, p in zip(names[4:], peaks, strict=True):
             res[key][sl] = p
         return int(dead.sum())

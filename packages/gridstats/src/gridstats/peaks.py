@@ -4,20 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import check_extent, check_maps
+from ._binning import bin_size
+from ._validation import check_maps
 from .autocorr import batch_size
 
 __all__ = ["sac_peaks"]
 
-_PEAK_NAMES = ("spacing", "spacing_bins", "orientation", "n_peaks", "peak_gap", "peak_min")
-
-
-def _bin_size(extent, n_bins):
-    if extent is None:
-        return np.nan, np.nan
-    (x0, x1), (y0, y1) = check_extent(extent)
-    ny, nx = n_bins
-    return (x1 - x0) / nx, (y1 - y0) / ny
+PEAK_NAMES = ("spacing", "spacing_bins", "orientation", "n_peaks", "peak_gap", "peak_min")
 
 
 def _row_nanmedian(x):
@@ -55,7 +48,12 @@ def _refine(filled, u, w, M):
     return out[0], out[1]
 
 
-def _peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
+def peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
+    """The six peaks of a (B, M, M) batch of SACs: the arrays of ``PEAK_NAMES``, each (B,) (see :func:`sac_peaks`).
+
+    The batch kernel of :func:`sac_peaks`, shared with :func:`gridstats.grid_scores`: no input checks; ``bw``,
+    ``bh`` are the bin width and height in metres (NaN: unknown).
+    """
     B, M, _ = sac.shape
     # Search the central part only (shifts up to 3/4 of the map side): farther peaks rest on overlaps too
     # small to define a lattice, and the crop saves a third of the work.
@@ -152,15 +150,15 @@ def sac_peaks(sac, *, extent=None, n_bins=None, min_distance=2.0, threshold=0.0,
     s = check_maps(sac, name="sac")
     M = s.shape[-1]
     n = (M + 1) // 2
-    bw, bh = _bin_size(extent, (n, n) if n_bins is None else n_bins)
+    bw, bh = bin_size(extent, (n, n) if n_bins is None else n_bins)
     lead = s.shape[:-2]
     flat = s.reshape(-1, M, M)
-    res = [np.empty(flat.shape[0]) for _ in range(len(_PEAK_NAMES))]
+    res = [np.empty(flat.shape[0]) for _ in range(len(PEAK_NAMES))]
     step = batch_size(M)
     for start in range(0, flat.shape[0], step):
-        part = _peaks_batch(flat[start : start + step], bw, bh, min_distance, threshold, tolerance)
+        part = peaks_batch(flat[start : start + step], bw, bh, min_distance, threshold, tolerance)
         for r, p in zip(res, part, strict=True):
             r[start : start + step] = p
-    return {k: r.reshape(lead) for k, r in zip(_PEAK_NAMES, res, strict=True)}
+    return {k: r.reshape(lead) for k, r in zip(PEAK_NAMES, res, strict=True)}
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage, sparse
 
+from ._binning import bin_index, split_samples
 from ._validation import GridstatsInputError, as_float_array, check_bins, check_extent, check_positive, warn
 
 __all__ = ["ratemaps", "default_extent", "smooth_maps", "binned_sums", "accumulate"]
@@ -41,39 +42,6 @@ def default_extent(positions) -> tuple[tuple[float, float], tuple[float, float]]
     lo[flat] -= 0.5
     hi[flat] += 0.5
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
-
-
-def _split_samples(positions, activations):
-    """Flatten to (T, 2) positions and (T, U) activations; return whether the input had a unit axis."""
-    pos = as_float_array(positions, name="positions")
-    act = as_float_array(activations, name="activations")
-    if pos.shape[-1] != 2:
-        raise GridstatsInputError(f"expected positions of shape (..., 2), got shape {pos.shape}")
-    lead = pos.shape[:-1]
-    if act.shape == lead:
-        single = True
-        act = act.reshape(-1, 1)
-    elif act.shape[:-1] == lead:
-        single = False
-        act = act.reshape(-1, act.shape[-1])
-    else:
-        raise GridstatsInputError(
-            f"expected activations of shape {lead} + (units,) to match positions {pos.shape}, got {act.shape}"
-        )
-    return pos.reshape(-1, 2), act, single
-
-
-def _bin_index(pos, extent, ny, nx):
-    """Flat bin index iy * nx + ix per sample, -1 for samples outside the extent or non-finite."""
-    (x0, x1), (y0, y1) = extent
-    fx = (pos[:, 0] - x0) * (nx / (x1 - x0))
-    fy = (pos[:, 1] - y0) * (ny / (y1 - y0))
-    with np.errstate(invalid="ignore"):
-        ok = (fx >= 0) & (fx <= nx) & (fy >= 0) & (fy <= ny)
-    # A sample exactly on the upper edge belongs to the last bin, as in numpy.histogram.
-    ix = np.minimum(np.where(ok, fx, 0).astype(np.int64), nx - 1)
-    iy = np.minimum(np.where(ok, fy, 0).astype(np.int64), ny - 1)
-    return np.where(ok, iy * nx + ix, -1)
 
 
 def binned_sums(index, values, n_bins):
@@ -241,7 +209,7 @@ def ratemaps(
     array([[ 1., nan],
            [nan,  3.]])
     """
-    pos, act, single = _split_samples(positions, activations)
+    pos, act, single = split_samples(positions, activations)
     ny, nx = check_bins(bins)
     if int(min_occupancy) < 1:
         raise GridstatsInputError(f"expected min_occupancy >= 1 sample, got {min_occupancy!r}")
@@ -249,7 +217,7 @@ def ratemaps(
     if nonfinite_pos:
         warn(f"positions: {nonfinite_pos} samples with non-finite values were dropped")
     ext = default_extent(pos) if extent is None else check_extent(extent)
-    index = _bin_index(pos, ext, ny, nx)
+    index = bin_index(pos, ext, ny, nx)
     outside = int((index < 0).sum()) - nonfinite_pos
     if outside:
         warn(f"positions: {outside} samples outside the extent {ext} were dropped")

@@ -7,12 +7,13 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ._binning import bin_index, split_samples
 from ._validation import GridstatsInputError, GridstatsWarning, check_bins, check_extent
 from .fields import border_scores
 from .gridness import grid_scores
 from .headdirection import hd_scores
 from .information import spatial_information
-from .ratemaps import _bin_index, _split_samples, binned_sums, default_extent, maps_from_sums
+from .ratemaps import binned_sums, default_extent, maps_from_sums
 
 __all__ = ["shuffle_thresholds", "null_thresholds", "merge_null_thresholds", "NULL_SCORES"]
 
@@ -83,7 +84,7 @@ def shuffle_thresholds(
         ``NULL_SCORES``, with ``seed``, ``n_shuffles``, ``min_shift``, the ``shifts`` used and the
         ``settings`` (bins, extent, sigma, min_occupancy, hd_bins, nan_mode, min_max) of the null maps.
     """
-    pos, act, _ = _split_samples(positions, activations)
+    pos, act, _ = split_samples(positions, activations)
     T = pos.shape[0]
     if int(n_shuffles) < 1:
         raise GridstatsInputError(f"expected n_shuffles >= 1, got {n_shuffles!r}")
@@ -107,7 +108,7 @@ def shuffle_thresholds(
                 "min_max": bool(min_max)}  # fmt: skip
     maps_kw = {"sigma": float(sigma), "min_occupancy": int(min_occupancy), "nan_mode": nan_mode,
                "min_max": bool(min_max)}  # fmt: skip
-    index = _bin_index(pos, ext, ny, nx)
+    index = bin_index(pos, ext, ny, nx)
     hd = None if headings is None else np.asarray(headings, dtype=np.float64).reshape(-1)
     null = {k: np.full((int(n_shuffles), act.shape[1]), np.nan) for k in NULL_SCORES}
     with warnings.catch_warnings():

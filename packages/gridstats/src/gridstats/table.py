@@ -9,12 +9,13 @@ from importlib import metadata
 import numpy as np
 import pyarrow as pa
 
+from ._binning import bin_index, split_samples
 from ._validation import GridstatsInputError, check_bins, check_extent, warn
 from .fields import border_scores, field_labels, spatial_coherence
 from .gridness import grid_scores
 from .headdirection import hd_from_sums, hd_index
 from .information import spatial_information
-from .ratemaps import _bin_index, _split_samples, accumulate, default_extent, maps_from_sums
+from .ratemaps import accumulate, default_extent, maps_from_sums
 
 __all__ = ["Thresholds", "score", "classify", "METADATA_KEY"]
 
@@ -226,13 +227,13 @@ def score(
         per-unit thresholds. The schema metadata key ``gridstats`` holds JSON with the configuration,
         the thresholds, the shuffle seed and the package versions.
     """
-    pos, act, single = _split_samples(positions, activations)
+    pos, act, single = split_samples(positions, activations)
     if single:
         act = act.reshape(-1, 1)
     ny, nx = check_bins(bins)
     ext = default_extent(pos) if extent is None else check_extent(extent)
     # One pass over the activations bins them by place and, with headings, by direction.
-    binnings = [(_bin_index(pos, ext, ny, nx), ny * nx)]
+    binnings = [(bin_index(pos, ext, ny, nx), ny * nx)]
     if headings is not None:
         hd = np.asarray(headings)
         if hd.shape != np.shape(positions)[:-1]:

@@ -1,0 +1,158 @@
+"""Reading an activations file: :func:`read_activations` checks what the format readers found.
+
+The keys are documented in docs/gridstats.md, section "Activations files". Every way a file can be unusable
+(missing, a directory, empty, cut short, damaged, of the wrong dtype or shape) is a
+:class:`GridstatsInputError` naming the file.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ._files import check_input_file
+from ._formats import FORMAT, READERS, SUFFIXES, check_numbers, could_not_read, read_error
+from ._validation import GridstatsInputError, check_extent, warn
+
+__all__ = ["read_activations"]
+
+
+def _decode(v):
+    if isinstance(v, np.ndarray) and v.shape == () and v.dtype.kind in "SUO":
+        v = v.item()
+    if isinstance(v, (bytes, np.bytes_)):
+        return bytes(v).decode()
+    return v
+
+
+def _parse_config(v, path):
+    if v is None:
+        return None
+    try:
+        v = _decode(v)
+        parsed = v if isinstance(v, dict) else json.loads(v) if isinstance(v, str) else None
+    except ValueError:  # UnicodeDecodeError and JSONDecodeError alike
+        parsed = None
+    if not isinstance(parsed, dict):
+        shown = bytes(v)[:60] if isinstance(v, bytes) else v[:60] if isinstance(v, str) else " ".join(str(v).split())[:60]
+        raise GridstatsInputError(
+            f"{path}: expected 'config' to be a JSON object in a string, got {shown!r}; "
+            "store json.dumps(config) or leave it out"
+        )
+    return parsed
+
+
+def read_activations(path, *, extent=None):
+    """Read an activations file.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.npz`` / HDF5 (``.h5``, ``.hdf5``) / Parquet with keys ``activations`` (T, U) or (N, steps, U),
+        ``positions`` (..., 2) metres, optional ``headings`` (...) radians, optional ``extent`` (2, 2)
+        metres ``[[xmin, xmax], [ymin, ymax]]`` and optional ``config`` (a JSON string). A ``.npy`` holds the
+        activations alone, with ``<stem>.positions.npy`` (and ``<stem>.headings.npy``) beside it.
+    extent : ((xmin, xmax), (ymin, ymax)), optional, keyword-only
+        Overrides the file's extent.
+
+    Returns
+    -------
+    data : dict
+        ``activations`` (T, U), ``positions`` (T, 2), ``headings`` (T,) or None (samples flattened in
+        order), ``decoded_positions`` (T, 2) or None (a network's position estimate, metres), ``extent``
+        (or None: then the scorer uses the positions' min and max), ``config`` (dict or
+        None) and ``path``.
+
+    Raises
+    ------
+    GridstatsInputError
+        For every file that cannot be used, naming it: missing, not a regular file, empty, damaged or cut
+        short, a foreign format, a pickled object array, keys missing or of the wrong dtype or shape, an
+        invalid extent or config, or no finite position at all. Every check runs before any warning.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    check_input_file(path, f"an activations file ({FORMAT[suffix]})" if suffix in READERS else "an activations file")
+    if suffix not in READERS:
+        raise GridstatsInputError(f"expected a file ending in {', '.join(SUFFIXES)}, got {path.name!r}")
+    try:
+        raw = READERS[suffix](path)
+    except GridstatsInputError:
+        raise
+    except Exception as exc:
+        if not read_error(exc):
+            raise
+        raise GridstatsInputError(could_not_read(path, suffix, exc)) from None
+    for key in ("activations", "positions"):
+        if key not in raw:
+            hint = f"; put the positions in {path.stem}.positions.npy" if suffix == ".npy" else ""
+            raise GridstatsInputError(f"{path}: expected key '{key}', got keys {sorted(raw)}{hint}")
+    arrays = {k: np.asarray(raw[k]) for k in ("activations", "positions", "headings", "decoded_positions")
+              if raw.get(k) is not None}  # fmt: skip
+    for key, arr in arrays.items():
+        check_numbers(arr, key, path)
+    act, pos = arrays["activations"], arrays["positions"]
+    if act.ndim not in (2, 3):
+        raise GridstatsInputError(f"{path}: expected 'activations' of shape (T, U) or (N, steps, U), got {act.shape}")
+    if act.size == 0:
+        raise GridstatsInputError(
+            f"{path}: expected 'activations' with at least one sample and one unit, got shape {act.shape}"
+        )
+    lead = act.shape[:-1]
+    if pos.shape != lead + (2,):
+        raise GridstatsInputError(
+            f"{path}: expected 'positions' of shape {lead + (2,)} to match 'activations' {act.shape}, got {pos.shape}"
+        )
+    hd = arrays.get("headings")
+    if hd is not None:
+        if hd.shape != lead:
+            raise GridstatsInputError(
+                f"{path}: expected 'headings' of shape {lead} to match 'activations' {act.shape}, got {hd.shape}"
+            )
+        hd = hd.reshape(-1)
+    decoded = arrays.get("decoded_positions")
+    if decoded is not None:
+        if decoded.shape != pos.shape:
+            raise GridstatsInputError(
+                f"{path}: expected 'decoded_positions' of shape {pos.shape} like 'positions', got {decoded.shape}"
+            )
+        decoded = decoded.reshape(-1, 2)
+    if extent is not None:
+        ext = check_extent(extent)  # the caller's extent: its error is not about the file
+    elif raw.get("extent") is not None:
+        stored = np.asarray(raw["extent"])
+        if stored.dtype.kind not in "fiu":
+            raise GridstatsInputError(
+                f"{path}: expected 'extent' as numbers [[xmin, xmax], [ymin, ymax]] in metres, got dtype {stored.dtype}"
+            )
+        try:
+            ext = check_extent(stored.astype(np.float64))
+        except GridstatsInputError as exc:
+            raise GridstatsInputError(f"{path}: 'extent': {exc}") from None
+    else:
+        ext = None
+    config = _parse_config(raw.get("config"), path)
+    finite = {}
+    for key, arr in (("positions", pos), ("headings", hd)):
+        if arr is not None and arr.dtype.kind == "f" and arr.size:
+            finite[key] = int(np.isfinite(arr).sum())
+    if finite.get("positions", 1) == 0:
+        raise GridstatsInputError(
+            f"{path}: expected finite 'positions', got all {pos.size} values NaN or infinite; nothing can be binned"
+        )
+    # Reported here by name; the scorer then drops those samples. (Non-finite activations are counted by
+    # the binning pass itself, which saves a scan of the largest array.)
+    for key, arr in (("positions", pos), ("headings", hd)):
+        if key in finite and finite[key] < arr.size:
+            warn(f"{path}: '{key}' holds {arr.size - finite[key]} non-finite values")
+    return {
+        "activations": act.reshape(-1, act.shape[-1]),
+        "positions": pos.reshape(-1, 2),
+        "headings": hd,
+        "decoded_positions": decoded,
+        "extent": ext,
+        "config": config,
+        "path": str(path),
+    }
