@@ -9,13 +9,17 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 import typer
 from typer.exceptions import TyperException
 
 from trajgen.config import GenerationConfig, from_dict, replace_path
 from trajgen.errors import ConfigError, Interrupted, TrajgenError
+
+if TYPE_CHECKING:  # rich is imported when a progress bar is shown, not for --help
+    from rich.console import Console
+    from rich.progress import Progress, TaskID
 
 _INTERRUPTED = "130 / 143 interrupted by SIGINT / SIGTERM (rerun the same command to resume)"
 
@@ -37,7 +41,7 @@ app = typer.Typer(
 )
 
 
-def _parse_value(text: str):
+def _parse_value(text: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError:
@@ -47,7 +51,7 @@ def _parse_value(text: str):
 def build_config(
     config_file: Path | None,
     sets: list[str],
-    **options,
+    **options: Any,
 ) -> GenerationConfig:
     """The generation config: defaults, then ``--config FILE``, then the explicit options, then ``--set``."""
     data = {}
@@ -95,7 +99,7 @@ def build_config(
     return from_dict(GenerationConfig, dataclasses.asdict(cfg))
 
 
-def _progress(description: str):
+def _progress(description: str) -> Progress:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     return Progress(
@@ -111,7 +115,7 @@ def _progress(description: str):
     )
 
 
-def _stderr_console():
+def _stderr_console() -> Console:
     from rich.console import Console
 
     return Console(stderr=True)
@@ -181,11 +185,13 @@ def generate(
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive integer, got {workers}")
     t0 = time.perf_counter()
-    bar = task = None
+    bar: Progress | None = None
+    task: TaskID | None = None
 
-    def on_progress(done, total):
+    def on_progress(done: int, total: int) -> None:
         nonlocal bar, task
-        if bar is None:  # started only once the folder is locked and checked: a refusal is one line alone
+        # the bar and its task start together, once the folder is locked and checked: a refusal is one line alone
+        if bar is None or task is None:
             bar = _progress(f"{cfg.env.backend} → {out}")
             bar.start()
             task = bar.add_task("gen", total=total, rate=0.0)
@@ -321,7 +327,7 @@ def show_config() -> None:
     print(json.dumps(GenerationConfig().to_dict(), indent=2))
 
 
-def _raise_interrupted(signum, frame):
+def _raise_interrupted(signum: int, frame: object) -> NoReturn:
     raise Interrupted(signum)
 
 

@@ -12,15 +12,25 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeVar, overload
 
 from trajgen.errors import ConfigError
+
+if TYPE_CHECKING:
+    import numpy as np
+    from _typeshed import DataclassInstance
+
+    D = TypeVar("D", bound=DataclassInstance)
 
 #: Angular-velocity command of each of the 7 steering actions (rad/s): −2.25 + 0.75·k, k = 0 … 6.
 N_ACTIONS = 7
 
 
-def action_to_cmd_ang(action):
+@overload
+def action_to_cmd_ang(action: int) -> float: ...
+@overload
+def action_to_cmd_ang(action: np.ndarray) -> np.ndarray: ...
+def action_to_cmd_ang(action: int | np.ndarray) -> float | np.ndarray:
     """Commanded angular velocity (rad/s) of steering action(s) ``action`` ∈ {0 … 6}."""
     return -2.25 + 0.75 * action
 
@@ -36,7 +46,7 @@ class ArenaConfig:
     wall_thickness_m: float = 0.2
     wall_height_m: float = 0.5
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _check_types(self)
         _positive(self, "side_m", "wall_thickness_m", "wall_height_m")
 
@@ -68,7 +78,7 @@ class RobotConfig:
     half_length_m: float = 0.5037  # half of the chassis collision box length
     half_width_m: float = 0.2855  # half of the chassis collision box width
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _check_types(self)
         _positive(self, "wheel_radius_m", "track_m", "wheel_separation_multiplier", "max_wheel_torque_nm")
         if self.forward_speed_mps < 0:
@@ -84,7 +94,7 @@ class PhysicsConfig:
     merge_fixed_links: bool = True  # URDF_MERGE_FIXED_LINKS: fewer bodies, same collision shapes
     gravity_mps2: float = 9.81
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _check_types(self)
         _positive(self, "timestep_s", "solver_iterations", "gravity_mps2")
 
@@ -104,7 +114,7 @@ class PolicyConfig:
     lookahead_steps: int = 6  # control steps of constant action used to rank the actions
     yaw_gain: float = 1.0  # achieved / commanded yaw rate assumed by the prediction
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _check_types(self)
         _positive(self, "lookahead_steps", "yaw_gain")
         if self.margin_m < 0:
@@ -128,7 +138,7 @@ class NoiseConfig:
     ang_vel_std_radps: float = 0.01  # std floor of yaw-rate noise (rad/s)
     latency_steps: int = 0  # control periods between a command and its effect
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _check_types(self)
         for name in ("lin_vel_rel_std", "lin_vel_std_mps", "ang_vel_rel_std", "ang_vel_std_radps", "latency_steps"):
             if getattr(self, name) < 0:
@@ -153,7 +163,7 @@ class EnvConfig:
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _check_types(self)
         if self.backend not in ("physics", "kinematic"):
             raise ConfigError(f"backend: expected 'physics' or 'kinematic', got {self.backend!r}")
@@ -190,7 +200,7 @@ class GenerationConfig:
     dataset_version: str = "1.0.0"
     coverage_bins: int = 16
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _check_types(self)
         _positive(self, "n_shards", "per_shard", "coverage_bins")
         if not 0.0 <= self.train_fraction <= 1.0:
@@ -223,7 +233,7 @@ class GenerationConfig:
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
-def from_dict(cls, data: dict[str, Any] | None, *, path: str = ""):
+def from_dict(cls: type[D], data: Mapping[str, Any] | None, *, path: str = "") -> D:
     """Build the dataclass ``cls`` from a (nested) mapping; unknown keys raise :class:`ConfigError`."""
     if data is None:
         data = {}
@@ -237,11 +247,12 @@ def from_dict(cls, data: dict[str, Any] | None, *, path: str = ""):
             f"unknown config key(s) {', '.join(path + k for k in unknown)}; expected one of: "
             f"{', '.join(path + k for k in known)}"
         )
-    kwargs = {}
+    kwargs: dict[str, Any] = {}
     for name, value in data.items():
         f = known[name]
-        if dataclasses.is_dataclass(f.default_factory if f.default_factory is not dataclasses.MISSING else None):
-            kwargs[name] = from_dict(f.default_factory, value, path=f"{path}{name}.")
+        section = f.default_factory  # the class of a nested section, else MISSING
+        if isinstance(section, type) and dataclasses.is_dataclass(section):
+            kwargs[name] = from_dict(section, value, path=f"{path}{name}.")
         else:
             kwargs[name] = value
     try:
@@ -250,7 +261,7 @@ def from_dict(cls, data: dict[str, Any] | None, *, path: str = ""):
         raise ConfigError(f"invalid config for {path or cls.__name__}: {exc}") from None
 
 
-def replace_path(cfg, dotted: str, value, *, _prefix: str = ""):
+def replace_path(cfg: D, dotted: str, value: Any, *, _prefix: str = "") -> D:
     """Return a copy of ``cfg`` with the field at ``dotted`` (e.g. ``"env.robot.forward_speed_mps"``) replaced."""
     head, _, rest = dotted.partition(".")
     names = [f.name for f in fields(cfg)]
@@ -260,35 +271,38 @@ def replace_path(cfg, dotted: str, value, *, _prefix: str = ""):
         )
     if rest:
         sub = getattr(cfg, head)
-        if not dataclasses.is_dataclass(sub):
+        if not dataclasses.is_dataclass(sub) or isinstance(sub, type):
             raise ConfigError(f"config key {_prefix + head!r} is a value, not a section")
         return dataclasses.replace(cfg, **{head: replace_path(sub, rest, value, _prefix=f"{_prefix}{head}.")})
     return dataclasses.replace(cfg, **{head: value})
 
 
-_SCALARS = {"float": (int, float), "int": (int,), "bool": (bool,), "str": (str,), "Backend": (str,), "Format": (str,)}
+_SCALARS: dict[str, tuple[type[Any], ...]] = {
+    "float": (int, float), "int": (int,), "bool": (bool,), "str": (str,), "Backend": (str,), "Format": (str,)
+}
 
 
-def _check_types(obj) -> None:
+def _check_types(obj: DataclassInstance) -> None:
     """Raise ConfigError unless every field has its annotated type (floats finite; ints and floats not bools)."""
     for f in fields(obj):
         value = getattr(obj, f.name)
         where = f"{type(obj).__name__}.{f.name}"
-        kinds = _SCALARS.get(f.type)
+        annotation = str(f.type)  # as written: this module's annotations are strings (``from __future__``)
+        kinds = _SCALARS.get(annotation)
         if kinds is None:  # a nested section
-            if not dataclasses.is_dataclass(value) or type(value).__name__ != f.type:
+            if not dataclasses.is_dataclass(value) or type(value).__name__ != annotation:
                 raise ConfigError(f"{where}: expected a section (a mapping of its keys), got {value!r}")
             continue
-        if not isinstance(value, kinds) or (f.type != "bool" and isinstance(value, bool)):
-            wanted = {"float": "a number", "int": "an integer", "bool": "true or false"}.get(f.type, "a string")
+        if not isinstance(value, kinds) or (annotation != "bool" and isinstance(value, bool)):
+            wanted = {"float": "a number", "int": "an integer", "bool": "true or false"}.get(annotation, "a string")
             raise ConfigError(f"{where}: expected {wanted}, got {value!r}")
-        if f.type == "float":
+        if annotation == "float":
             if not math.isfinite(value):
                 raise ConfigError(f"{where}: expected a finite number, got {value!r}")
             object.__setattr__(obj, f.name, float(value))  # one type in the hash, whatever the input
 
 
-def _positive(obj, *names):
+def _positive(obj: DataclassInstance, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
         if not value > 0:

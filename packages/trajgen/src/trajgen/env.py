@@ -15,8 +15,10 @@ from trajgen.config import N_ACTIONS, EnvConfig, action_to_cmd_ang, from_dict, r
 from trajgen.odometry import STRAIGHT, LatencyQueue, Odometry, heading32, step_velocities
 from trajgen.recorder import draw_start
 
+Observation = dict[str, np.ndarray]  # key -> float32 array, as in the observation space
 
-class HuskySquareEnv(gym.Env):
+
+class HuskySquareEnv(gym.Env[dict[str, Any], np.int64]):
     """A Husky driving at constant forward speed, steered by 7 discrete yaw-rate commands.
 
     ## Description
@@ -59,7 +61,9 @@ class HuskySquareEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 5}
 
-    def __init__(self, config: EnvConfig | dict | None = None, render_mode: str | None = None, **overrides: Any):
+    def __init__(
+        self, config: EnvConfig | dict[str, Any] | None = None, render_mode: str | None = None, **overrides: Any
+    ):
         if isinstance(config, dict) or config is None:
             config = from_dict(EnvConfig, config)
         for key, value in overrides.items():
@@ -75,7 +79,7 @@ class HuskySquareEnv(gym.Env):
         pi = np.float32(np.pi)
         # A mean yaw rate is a wrapped heading change over dt, so it is bounded by π/dt; forward speed by 10 m/s,
         # ten times the Husky's top speed, which leaves room for collision transients.
-        odometry = {
+        odometry: dict[str, spaces.Space[Any]] = {
             "position": spaces.Box(-half, half, shape=(2,), dtype=np.float32),
             "heading": spaces.Box(-pi, pi, shape=(1,), dtype=np.float32),
             "lin_vel": spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32),
@@ -109,7 +113,7 @@ class HuskySquareEnv(gym.Env):
             self._backend = make_backend(self.config, 1, gui=gui)
         return self._backend
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
         """Start a new episode; ``options`` may give ``position`` (2,) m and ``heading`` rad explicitly."""
         super().reset(seed=seed)
         options = options or {}
@@ -132,7 +136,7 @@ class HuskySquareEnv(gym.Env):
         self._t = 0
         return self._observation(0.0, 0.0, advance_odometry=False), {"cmd_ang": 0.0}
 
-    def step(self, action):
+    def step(self, action: int | np.integer) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
         if self._backend is None:
             raise RuntimeError("call reset() before step(): the episode has no start pose yet")
         if not self.action_space.contains(action):
@@ -144,7 +148,7 @@ class HuskySquareEnv(gym.Env):
         self._pos = np.stack([self._pos[1], p[0]])
         self._hd = np.array([self._hd[1], h[0]])
         lin_vel, ang_vel = step_velocities(self._pos, self._hd, self.config.dt_s)
-        info = {"cmd_ang": float(action_to_cmd_ang(int(action))), "applied_cmd_ang": float(action_to_cmd_ang(applied))}
+        info: dict[str, Any] = {"cmd_ang": float(action_to_cmd_ang(int(action))), "applied_cmd_ang": float(action_to_cmd_ang(applied))}
         contacts = backend.wall_contacts()
         if contacts is not None:  # the physics backend; the kinematic one has no wall bodies
             info["wall_contacts"] = contacts
@@ -154,7 +158,7 @@ class HuskySquareEnv(gym.Env):
         truncated = self._t >= self.config.n_steps
         return self._observation(float(lin_vel[0]), float(ang_vel[0])), 0.0, False, truncated, info
 
-    def _observation(self, lin_vel: float, yaw_rate: float, *, advance_odometry: bool = True) -> dict:
+    def _observation(self, lin_vel: float, yaw_rate: float, *, advance_odometry: bool = True) -> Observation:
         obs = {
             "position": self._pos[1].astype(np.float32),
             "heading": np.array([heading32(self._hd[1])], dtype=np.float32),
@@ -174,12 +178,12 @@ class HuskySquareEnv(gym.Env):
             )
         return obs
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode == "rgb_array":
             return self._ensure_backend().render_top_down()
         return None
 
-    def close(self):
+    def close(self) -> None:
         if self._backend is not None:
             self._backend.close()
             self._backend = None

@@ -11,6 +11,7 @@ import functools
 import math
 import os
 import sys
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -24,7 +25,7 @@ _SETTLE_S = 1.0  # time the robot is left to settle on its wheels when the world
 
 
 @contextlib.contextmanager
-def _quiet_stdout():
+def _quiet_stdout() -> Iterator[None]:
     """Silence C-level stdout: pybullet prints a warning per inertia-less URDF link on every load."""
     try:
         fd = sys.stdout.fileno()
@@ -190,5 +191,5 @@ class PhysicsHusky:
                 self.client.disconnect()
             self.client = None
 
-    def __del__(self):  # BulletClient disconnects in its own __del__ too; being explicit avoids leaks
+    def __del__(self) -> None:  # BulletClient disconnects in its own __del__ too; being explicit avoids leaks
         self.close()

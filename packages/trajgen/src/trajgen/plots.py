@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from trajgen.config import EnvConfig
 
 
-def top_down_image(config: EnvConfig, position, heading: float, *, size: int = 320) -> np.ndarray:
+def top_down_image(config: EnvConfig, position: np.ndarray | Sequence[float], heading: float, *, size: int = 320) -> np.ndarray:
     """A top-down RGB image (size, size, 3) uint8 of the arena with the robot as a square and a heading tick."""
     img = np.full((size, size, 3), 235, dtype=np.uint8)
     border = max(2, size // 60)
     img[:border], img[-border:], img[:, :border], img[:, -border:] = 120, 120, 120, 120
     half = config.arena.half_m
 
-    def to_px(x, y):  # image rows grow downwards, world y upwards
+    def to_px(x: float, y: float) -> tuple[int, int]:  # image rows grow downwards, world y upwards
         col = int(np.clip((x + half) / (2 * half) * (size - 1), 0, size - 1))
         row = int(np.clip((half - y) / (2 * half) * (size - 1), 0, size - 1))
         return row, col

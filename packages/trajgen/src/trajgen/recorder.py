@@ -147,8 +147,20 @@ def record_stepwise(
     return trajectory_fields(pos, hd, actions, config, applied=applied, noise=draws.noise)
 
 
-def trajectory_fields(pos, hd, actions, config: EnvConfig, *, applied=None, noise=None) -> dict[str, np.ndarray]:
-    """Dataset fields (datasets/FORMAT.md) from poses (n, T+1, 2) and (n, T+1) and actions (n, T)."""
+def trajectory_fields(
+    pos: np.ndarray,
+    hd: np.ndarray,
+    actions: np.ndarray,
+    config: EnvConfig,
+    *,
+    applied: np.ndarray | None = None,
+    noise: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Dataset fields (datasets/FORMAT.md) from poses (n, T+1, 2) and (n, T+1) and actions (n, T).
+
+    ``applied`` (n, T), the actions after latency, is needed with ``config.noise.latency_steps``; ``noise``
+    (n, T, 2), the standard normals of the odometry noise, with ``config.noise.enabled``.
+    """
     dt = config.dt_s
     lin_vel, ang_vel = step_velocities(pos, hd, dt)
     out = {
@@ -163,7 +175,11 @@ def trajectory_fields(pos, hd, actions, config: EnvConfig, *, applied=None, nois
         "cmd_ang": action_to_cmd_ang(actions).astype(np.float32),
     }
     if config.noise.enabled:
+        if noise is None:
+            raise ValueError("trajectory_fields: config.noise.enabled needs the noise draws (n, T, 2)")
         out.update(odometry_fields(pos[:, 0], hd[:, 0], lin_vel, ang_vel, noise, config))
     if config.noise.latency_steps:
+        if applied is None:
+            raise ValueError("trajectory_fields: config.noise.latency_steps needs the applied actions (n, T)")
         out["applied_cmd_ang"] = action_to_cmd_ang(applied).astype(np.float32)
     return out

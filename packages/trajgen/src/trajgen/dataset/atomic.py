@@ -15,7 +15,7 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from trajgen.errors import DatasetError, NoSpaceError
 
@@ -165,11 +165,11 @@ def write_text(path: Path, text: str) -> None:
     write_bytes(path, text.encode("utf-8"))
 
 
-def write_json(path: Path, obj) -> None:
+def write_json(path: Path, obj: Any) -> None:
     """Write ``obj`` as indented JSON to ``path`` atomically."""
     write_text(path, json_text(obj))
 
 
-def json_text(obj) -> str:
+def json_text(obj: Any) -> str:
     """The JSON text trajgen writes for ``obj`` (indented, key order kept, a final newline)."""
     return json.dumps(obj, indent=2, sort_keys=False) + "\n"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path, PurePosixPath
+from typing import Any
 
 import numpy as np
 
@@ -16,6 +17,8 @@ from trajgen.errors import ConfigError, DatasetError
 
 # value kinds of the specs below
 INT, NUM, STR, ANY = "an integer", "a number", "a string", "anything"
+#: What :func:`check` checks a value against: a kind above, ``{key: spec}``, ``[spec]`` or ``{str: spec}``.
+Spec = str | dict[Any, Any] | list[Any]
 
 
 def describe_path(path: Path) -> str:
@@ -28,7 +31,7 @@ def describe_path(path: Path) -> str:
     return "which does not exist"
 
 
-def read_json(path: Path, what: str):
+def read_json(path: Path, what: str) -> Any:
     """The parsed JSON in ``path``; DatasetError ``PATH (WHAT) is corrupted (why)`` if it cannot be parsed.
 
     Raises FileNotFoundError if there is no such file, so that callers can tell "missing" from "corrupted".
@@ -50,7 +53,7 @@ def read_json(path: Path, what: str):
         raise DatasetError(f"{path} ({what}) is corrupted (not valid JSON: {exc})") from None
 
 
-def _kind_ok(value, kind) -> bool:
+def _kind_ok(value: Any, kind: str) -> bool:
     if kind is ANY:
         return True
     if kind is STR:
@@ -62,7 +65,7 @@ def _kind_ok(value, kind) -> bool:
     return isinstance(value, (int, float))  # NUM: NaN allowed (the coverage of an empty grid is NaN)
 
 
-def check(value, spec, where: str) -> None:
+def check(value: Any, spec: Spec, where: str) -> None:
     """Raise ``ValueError("WHERE: expected X, got Y")`` unless ``value`` matches ``spec``.
 
     ``spec`` is a kind (INT, NUM, STR, ANY), a dict of required keys → specs (extra keys are allowed, for
@@ -92,7 +95,7 @@ def check(value, spec, where: str) -> None:
         check(value[key], sub, f"{where}.{key}" if where else key)
 
 
-def _short(value) -> str:
+def _short(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 

@@ -114,10 +114,12 @@ def load_config(out: Path) -> GenerationConfig:
     out = Path(out)
     if not out.is_dir():
         raise DatasetError(f"expected a dataset folder, got {out} {describe_path(out)}")
-    path = out / CONFIG_FILE
-    if not path.exists():
-        raise DatasetError(f"{out} has no {CONFIG_FILE}: run `trajgen generate --out {out}` first")
+    missing = DatasetError(f"{out} has no {CONFIG_FILE}: run `trajgen generate --out {out}` first")
+    if not (out / CONFIG_FILE).exists():
+        raise missing
     saved, problem = _saved_config(out)
     if problem:
         raise DatasetError(f"{problem}; rerun `trajgen generate --out {out}` with the dataset's options to rewrite it")
+    if saved is None:  # removed since it was checked
+        raise missing
     return saved

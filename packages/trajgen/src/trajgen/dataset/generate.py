@@ -11,6 +11,7 @@ from __future__ import annotations
 import atexit
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -64,7 +65,9 @@ def _backend_for(cfg: GenerationConfig, n: int) -> Backend:
     return _WORKER_BACKEND[key]
 
 
-def make_shard_arrays(cfg: GenerationConfig, spec: ShardSpec, progress: Callable[[int], None] | None = None):
+def make_shard_arrays(
+    cfg: GenerationConfig, spec: ShardSpec, progress: Callable[[int], None] | None = None
+) -> dict[str, np.ndarray]:
     """The field arrays of one shard, from its own seed. ``progress(k)`` is called as trajectories finish."""
     rng = np.random.default_rng(shard_seed(cfg.seed, spec.global_index))
     draws = draw_episodes(rng, cfg.per_shard, cfg.env)
@@ -86,7 +89,9 @@ def make_shard_arrays(cfg: GenerationConfig, spec: ShardSpec, progress: Callable
     return {"traj_id": np.arange(first, first + cfg.per_shard, dtype=np.int64), **arrays}
 
 
-def generate_shard(cfg: GenerationConfig, spec: ShardSpec, out: Path, progress=None) -> dict | None:
+def generate_shard(
+    cfg: GenerationConfig, spec: ShardSpec, out: Path, progress: Callable[[int], None] | None = None
+) -> dict[str, Any] | None:
     """Make, write and receipt one shard under its lock; return the receipt, or None if another process holds
     the shard's lock (it is making that shard)."""
     out = Path(out)
@@ -102,7 +107,9 @@ def generate_shard(cfg: GenerationConfig, spec: ShardSpec, out: Path, progress=N
         return receipt
 
 
-def _shard_task(cfg: GenerationConfig, spec: ShardSpec, out: str, progress=None) -> dict | None:
+def _shard_task(
+    cfg: GenerationConfig, spec: ShardSpec, out: str, progress: Callable[[int], None] | None = None
+) -> dict[str, Any] | None:
     return generate_shard(cfg, spec, Path(out), progress=progress)
 
 
@@ -196,7 +203,7 @@ def generate(
         if workers == 1 or len(todo) <= 1:
             for spec in todo:
 
-                def tick(k):
+                def tick(k: int) -> None:
                     nonlocal done
                     done += k
                     if on_progress:

@@ -33,7 +33,7 @@ import shlex
 import socket
 import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from pathlib import Path
 
 from trajgen.errors import InputError, LockHeldError
@@ -254,6 +254,6 @@ def is_locked(path: Path) -> bool:
         os.close(fd)
 
 
-def meta_lock(folder: Path):
+def meta_lock(folder: Path) -> AbstractContextManager[bool | None]:
     """The brief lock around the steps that write files shared by all jobs of ``folder`` (waits for it)."""
     return file_lock(Path(folder) / META_LOCK, wait=True)

@@ -99,7 +99,7 @@ def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verif
             "rerun `trajgen generate` with the same options to make them"
         )
     half = cfg.env.arena.half_m
-    splits = {}
+    splits: dict[str, dict[str, int]] = {}
     for r in receipts:
         s = splits.setdefault(r["split"], {"n_shards": 0, "n_trajectories": 0})
         s["n_shards"] += 1
@@ -139,11 +139,14 @@ def load_manifest(out: Path) -> dict:
     out = Path(out)
     if not out.is_dir():
         raise DatasetError(f"expected a dataset folder, got {out} {describe_path(out)}")
+    missing = DatasetError(f"{out} has no manifest.json: not a finished trajgen dataset (rerun `trajgen generate`)")
     if not (out / "manifest.json").exists():
-        raise DatasetError(f"{out} has no manifest.json: not a finished trajgen dataset (rerun `trajgen generate`)")
+        raise missing
     m, problem = manifest_problem(out)
     if problem:
         raise DatasetError(f"{problem}; rebuild it with `trajgen manifest {out}`")
+    if m is None:  # removed since it was checked
+        raise missing
     return m
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from pathlib import Path
 
 import h5py
@@ -46,7 +47,7 @@ def _from_arrow(col: pa.ChunkedArray, n: int, inner: tuple[int, ...]) -> np.ndar
     return arr.to_numpy(zero_copy_only=False).reshape((n, *inner))
 
 
-def shard_bytes(arrays: dict[str, np.ndarray], fmt: str, metadata: dict[str, str]) -> bytes:
+def shard_bytes(arrays: dict[str, np.ndarray], fmt: str, metadata: Mapping[str, str | int]) -> bytes:
     """The bytes of a shard of ``arrays`` (field → (n, …) array) in format ``fmt``, built in memory.
 
     In memory, so that neither pyarrow nor HDF5 ever writes to the disk: HDF5 that meets a full disk crashes
@@ -75,8 +76,8 @@ def shard_bytes(arrays: dict[str, np.ndarray], fmt: str, metadata: dict[str, str
         # the core driver without a backing store keeps the whole file in memory; the name only identifies it
         f = h5py.File(f"trajgen-shard-{id(arrays)}.h5", "w", driver="core", backing_store=False, track_order=True)
         try:
-            for k, v in metadata.items():
-                f.attrs[k] = v
+            for k, value in metadata.items():
+                f.attrs[k] = value
             for k, v in arrays.items():
                 # track_times=False: HDF5 otherwise stamps each dataset, and the same seed must give the same bytes
                 f.create_dataset(
@@ -95,7 +96,9 @@ def shard_bytes(arrays: dict[str, np.ndarray], fmt: str, metadata: dict[str, str
     raise ConfigError(f"format: expected 'parquet' or 'hdf5', got {fmt!r}")
 
 
-def write_shard(path: Path, arrays: dict[str, np.ndarray], fmt: str, metadata: dict[str, str]) -> tuple[str, int]:
+def write_shard(
+    path: Path, arrays: dict[str, np.ndarray], fmt: str, metadata: Mapping[str, str | int]
+) -> tuple[str, int]:
     """Write ``arrays`` (field → (n, …) array) to ``path`` atomically; return (sha256, bytes).
 
     Raises

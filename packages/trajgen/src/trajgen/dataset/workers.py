@@ -29,20 +29,26 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
 
-from trajgen.dataset import atomic
+import trajgen.dataset.atomic as atomic
 from trajgen.errors import Interrupted, WorkerError
+
+if TYPE_CHECKING:
+    from multiprocessing.sharedctypes import Synchronized
+
+R = TypeVar("R")
 
 GRACE_S = 5.0  # how long a stopped worker may take to remove its temporary files and exit
 POLL_S = 0.5  # how often a worker checks that its parent is alive
 PR_SET_PDEATHSIG = 1
 
 _parent_pid: int | None = None
-_progress = None  # the shared count of finished trajectories
+_progress: Synchronized[int] | None = None  # the shared count of finished trajectories, set in each worker
 _in_task = False
 
 
-def _on_sigterm(signum, frame):
+def _on_sigterm(signum: int, frame: object) -> None:
     if _in_task:
         raise Interrupted(signum)  # unwinds through the atomic writes, which remove their temporary files
     os._exit(128 + signum)
@@ -62,7 +68,7 @@ def _watch_parent(main_ident: int) -> None:
     os._exit(128 + signal.SIGTERM)
 
 
-def _init_worker(parent_pid: int, progress) -> None:
+def _init_worker(parent_pid: int, progress: Synchronized[int]) -> None:
     global _parent_pid, _progress
     _parent_pid, _progress = parent_pid, progress
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -84,15 +90,18 @@ def _init_worker(parent_pid: int, progress) -> None:
 
 
 def _tick(k: int) -> None:
-    lock = _progress.get_lock()
+    progress = _progress
+    if progress is None:  # not in a worker: nobody counts
+        return
+    lock = progress.get_lock()
     if lock.acquire(timeout=1.0):  # never hang on a lock a killed worker held: progress is only a display
         try:
-            _progress.get_obj().value += k
+            progress.get_obj().value += k
         finally:
             lock.release()
 
 
-def _run(fn: Callable, args: tuple):
+def _run(fn: Callable[..., R], args: tuple[Any, ...]) -> R:
     global _in_task
     try:
         _in_task = True  # inside the try: a SIGTERM right after it must still end in os._exit below
@@ -111,7 +120,7 @@ def stop_workers(pool: ProcessPoolExecutor, folders: list[Path]) -> None:
     """SIGTERM every worker of ``pool``, kill those left after :data:`GRACE_S`, remove their temporary files."""
     procs = list((pool._processes or {}).values())  # private, but the executor offers no other handle on them
     for p in procs:
-        if p.is_alive():
+        if p.is_alive() and p.pid is not None:  # a live process has a pid
             try:
                 os.kill(p.pid, signal.SIGTERM)
             except ProcessLookupError:
@@ -123,18 +132,18 @@ def stop_workers(pool: ProcessPoolExecutor, folders: list[Path]) -> None:
         if p.is_alive():
             p.kill()
             p.join(1.0)
-    for tmp in _temps_of([p.pid for p in procs], folders):
+    for tmp in _temps_of([p.pid for p in procs if p.pid is not None], folders):
         tmp.unlink(missing_ok=True)
     pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_parallel(
-    fn: Callable,
-    tasks: list[tuple],
+    fn: Callable[..., R],
+    tasks: list[tuple[Any, ...]],
     *,
     workers: int,
     folders: list[Path],
-    on_result: Callable[[tuple, object], None],
+    on_result: Callable[[tuple[Any, ...], R], None],
     on_progress: Callable[[int], None] | None = None,
 ) -> None:
     """Call ``fn(*task, progress=tick)`` for every task in ``workers`` spawned processes.
