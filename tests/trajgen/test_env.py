@@ -123,3 +123,27 @@ def test_step_before_reset_is_a_clear_error():
     env = HuskySquareEnv(backend="kinematic")
     with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
         env.step(3)
+
+
+@pytest.mark.parametrize("backend", ["kinematic", "physics"])
+def test_both_backends_offer_the_backend_protocol(backend):
+    from trajgen.backends import Backend, make_backend
+    from trajgen.config import EnvConfig
+
+    be = make_backend(EnvConfig(backend=backend))
+    assert isinstance(be, Backend)
+    be.reset(np.array([[0.5, -0.5]]), np.array([0.3]))
+    img = be.render_top_down(64)
+    assert img.shape == (64, 64, 3) and img.dtype == np.uint8
+    # walls are bodies only in pybullet: the kinematic backend has no contacts to count, and says so
+    assert be.wall_contacts() is None if backend == "kinematic" else be.wall_contacts() == 0
+    be.close()
+
+
+def test_the_kinematic_env_reports_no_wall_contacts():
+    env = HuskySquareEnv(backend="kinematic")
+    env.reset(seed=0, options={"position": [2.0, 0.0], "heading": 0.0})
+    steps = [env.step(3) for _ in range(15)]  # into the +x wall, which stops the centre half a body width off it
+    assert all("wall_contacts" not in info for *_, info in steps)
+    limit = env.config.arena.half_m - env.config.robot.half_width_m
+    assert steps[-1][0]["position"][0] == pytest.approx(limit, abs=1e-6)

@@ -6,7 +6,7 @@ Two backends implement it: the vectorised :class:`~trajgen.kinematic.KinematicHu
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -17,6 +17,7 @@ if TYPE_CHECKING:  # the module imports pybullet; make_backend imports it only f
     from trajgen.physics import PhysicsHusky
 
 
+@runtime_checkable
 class Backend(Protocol):
     """``n`` robots in the arena, stepped together one control period at a time (arrays have n rows)."""
 
