@@ -1,6 +1,7 @@
 """gridstats: fast, NaN-aware spatial-tuning scores for any activations array.
 
-Array functions are batched over units (leading axes broadcast) and take their options keyword-only.
+Array functions are batched over units (leading axes broadcast) and take their options keyword-only; the
+options that a score table and its nulls share are one :class:`ScoreSettings`.
 See ``docs/gridstats.md`` for every definition and convention.
 """
 
@@ -13,6 +14,7 @@ from .headdirection import hd_scores
 from .information import spatial_information
 from .peaks import sac_peaks
 from .ratemaps import ratemaps, smooth_maps
+from .settings import ScoreSettings
 from .shuffle import merge_null_thresholds, null_thresholds, shuffle_thresholds
 from .table import Thresholds, classify, score
 
@@ -22,6 +24,7 @@ __all__ = [
     "GridstatsInputError",
     "GridstatsOutputError",
     "GridstatsWarning",
+    "ScoreSettings",
     "Thresholds",
     "autocorrelograms",
     "border_scores",

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validation import Extent, GridstatsInputError, as_float_array, check_extent
 
-__all__ = ["split_samples", "bin_index", "bin_size"]
+__all__ = ["split_samples", "default_extent", "bin_index", "bin_size"]
 
 
 def split_samples(positions: ArrayLike, activations: ArrayLike) -> tuple[NDArray[np.floating], NDArray[np.floating], bool]:
@@ -33,6 +33,30 @@ def split_samples(positions: ArrayLike, activations: ArrayLike) -> tuple[NDArray
             f"expected activations of shape {lead} + (units,) to match positions {pos.shape}, got {act.shape}"
         )
     return pos.reshape(-1, 2), act, single
+
+
+def default_extent(positions: ArrayLike) -> Extent:
+    """Extent spanned by the finite positions: ``((xmin, xmax), (ymin, ymax))`` in metres.
+
+    Parameters
+    ----------
+    positions : (..., 2) float array, metres
+
+    Returns
+    -------
+    extent : ((xmin, xmax), (ymin, ymax)) floats, metres
+        The min and max of the finite positions; an axis with no spread is widened by 0.5 m each side.
+    """
+    pos = as_float_array(positions, name="positions").reshape(-1, 2)
+    finite = np.isfinite(pos).all(axis=1)
+    if not finite.any():
+        raise GridstatsInputError("expected finite positions, got none; check the positions array")
+    lo = pos[finite].min(axis=0).astype(np.float64)
+    hi = pos[finite].max(axis=0).astype(np.float64)
+    flat = hi <= lo
+    lo[flat] -= 0.5
+    hi[flat] += 0.5
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
 def bin_index(pos: NDArray[np.floating], extent: Extent, ny: int, nx: int) -> NDArray[np.int64]:

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import inspect
 import math
 import os
 import sys
+import typing
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
+
+from .settings import ScoreSettings
 
 EXIT_STATUS = (
     "Exit status: 0 ok; 1 runtime failure (disk full, unwritable folder, out of memory; an earlier output of "
@@ -49,6 +56,72 @@ TOP = typer.Option(16, "--top", min=1, help="Units per figure.")
 FIG_DIR = typer.Option(Path("figs"), "--out", "-o", help="Directory for the PNG and PDF figures.")
 
 
+def _option(option: Any) -> Any:
+    """A field of an option group: its typer option, as every command that takes the group lists it."""
+    return dataclasses.field(metadata={"option": option})
+
+
+@dataclasses.dataclass(frozen=True)
+class MapOptions:
+    """The options of the rate maps, head-direction tuning and SACs, as given: every command takes them."""
+
+    extent: str | None = _option(EXTENT)
+    bins: int = _option(BINS)
+    sigma: float = _option(SIGMA)
+    hd_bins: int = _option(HD_BINS)
+    nan_mode: str = _option(NAN_MODE)
+
+    def check(self) -> None:
+        """The checks typer does not make, named by option (before any file is read)."""
+        if self.nan_mode not in ("exclude", "zero"):
+            raise _CliError(f"expected --nan-mode 'exclude' or 'zero', got {self.nan_mode!r}")
+        if not math.isfinite(self.sigma):
+            raise _CliError(f"expected --sigma to be a finite number of bins >= 0, got {self.sigma!r}")
+
+    def settings(self, extent: Any) -> ScoreSettings:
+        """The settings of these options over ``extent`` (the file's, or --extent)."""
+        return ScoreSettings(bins=self.bins, extent=extent, sigma=self.sigma, hd_bins=self.hd_bins,
+                             nan_mode=self.nan_mode)  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class NullOptions:
+    """The nulls that the scores must beat: --null files and --shuffles (score and report)."""
+
+    null: list[Path] | None = _option(NULL)
+    shuffles: int = _option(SHUFFLES)
+    seed: int = _option(SEED)
+
+
+def _with_option_groups(fn: Callable[..., None]) -> Callable[..., None]:
+    """Let a command take an option group (``maps: MapOptions``) as one parameter.
+
+    typer sees the group's options in its place, in the group's order, each declared once above; the command
+    gets them back as one group object.
+    """
+    sig = inspect.signature(fn, eval_str=True)
+    params: list[inspect.Parameter] = []
+    groups: dict[str, Any] = {}
+    for p in sig.parameters.values():
+        if dataclasses.is_dataclass(p.annotation):
+            groups[p.name] = p.annotation
+            hints = typing.get_type_hints(p.annotation)
+            params += [inspect.Parameter(f.name, p.kind, default=f.metadata["option"], annotation=hints[f.name])
+                       for f in dataclasses.fields(p.annotation)]  # fmt: skip
+        else:
+            params.append(p)
+
+    @functools.wraps(fn)
+    def command(**kw: Any) -> None:
+        for name, group in groups.items():
+            kw[name] = group(**{f.name: kw.pop(f.name) for f in dataclasses.fields(group)})
+        fn(**kw)
+
+    command.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]  # read by typer via inspect
+    command.__annotations__ = {p.name: p.annotation for p in params}
+    return command
+
+
 class _CliError(Exception):
     """An invalid option value (exit status 2)."""
 
@@ -72,13 +145,6 @@ def _parse_extent(text):
     if len(v) != 4:
         raise _CliError(f"expected --extent XMIN,XMAX,YMIN,YMAX in metres, got {text!r}")
     return ((v[0], v[1]), (v[2], v[3]))
-
-
-def _check_common(nan_mode, sigma):
-    if nan_mode not in ("exclude", "zero"):
-        raise _CliError(f"expected --nan-mode 'exclude' or 'zero', got {nan_mode!r}")
-    if not math.isfinite(sigma):
-        raise _CliError(f"expected --sigma to be a finite number of bins >= 0, got {sigma!r}")
 
 
 def _check_table_out(out: Path) -> None:
@@ -134,8 +200,9 @@ def _progress():
                     transient=True, disable=not sys.stderr.isatty())  # fmt: skip
 
 
-def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, shuffles=0, seed=0, progress=None):
-    from . import io
+def _load_and_score(file: Path, maps: MapOptions, nulls: NullOptions | None = None, *, progress=None):
+    """Read ``file``, score it with these options against the nulls: ``(data, settings, table)``."""
+    from .io import read_activations
     from .shuffle import merge_null_thresholds, null_thresholds, shuffle_thresholds
     from .table import score
 
@@ -144,36 +211,36 @@ def _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, *, null=None, 
             progress.update(task, description=text)
             progress.advance(task)
 
-    nulls = list(null or [])  # the repeatable --null: a list of paths, or None when not given
-    task = progress.add_task("reading", total=3 + len(nulls) + (shuffles > 0)) if progress else None
-    data = io.read_activations(file, extent=_parse_extent(extent))
+    paths = list((nulls.null if nulls else None) or [])  # the repeatable --null: a list of paths, or None
+    shuffles = nulls.shuffles if nulls else 0
+    task = progress.add_task("reading", total=3 + len(paths) + (shuffles > 0)) if progress else None
+    data = read_activations(file, extent=_parse_extent(maps.extent))
     if data["extent"] is None:
-        from .ratemaps import default_extent
+        from ._binning import default_extent
 
         data["extent"] = default_extent(data["positions"])
-    kw = dict(bins=bins, extent=data["extent"], sigma=sigma, hd_bins=hd_bins, nan_mode=nan_mode)
+    settings = maps.settings(data["extent"])
     null_thr = None
-    for path in nulls:
+    for path in paths:
         step(task, f"scoring null file {Path(path).name}")
-        nd = io.read_activations(path, extent=data["extent"])
-        thr = null_thresholds(score(nd["positions"], nd["headings"], nd["activations"], **kw))
+        nd = read_activations(path, extent=data["extent"])
+        thr = null_thresholds(score(nd["positions"], nd["headings"], nd["activations"], settings=settings))
         null_thr = thr if null_thr is None else merge_null_thresholds(null_thr, thr)
     shuf = None
-    if shuffles > 0:
+    if nulls is not None and shuffles > 0:
         step(task, f"{shuffles} shuffles")
         sub = progress.add_task("shuffles", total=shuffles) if progress else None
         shuf = shuffle_thresholds(
-            data["positions"], data["headings"], data["activations"], n_shuffles=shuffles, seed=seed,
-            bins=bins, extent=data["extent"], sigma=sigma, hd_bins=hd_bins, nan_mode=nan_mode,
-            progress=(lambda i, n: progress.update(sub, completed=i)) if progress else None,
+            data["positions"], data["headings"], data["activations"], n_shuffles=shuffles, seed=nulls.seed,
+            settings=settings, progress=(lambda i, n: progress.update(sub, completed=i)) if progress else None,
         )  # fmt: skip
     step(task, "scoring")
-    source = {"file": str(file), "null_file": " and ".join(map(str, nulls)) or None,
-              "null_files": [str(p) for p in nulls], "config": data["config"]}
+    source = {"file": str(file), "null_file": " and ".join(map(str, paths)) or None,
+              "null_files": [str(p) for p in paths], "config": data["config"]}
     table = score(data["positions"], data["headings"], data["activations"], null=null_thr, shuffle=shuf,
-                  source=source, **kw)  # fmt: skip
+                  source=source, settings=settings)  # fmt: skip
     step(task, "done")
-    return data, table
+    return data, settings, table
 
 
 def _guard(fn):
@@ -209,28 +276,22 @@ def _guard(fn):
 
 
 @app.command("score", epilog=EXIT_STATUS)
+@_with_option_groups
 def score_cmd(
     file: Annotated[Path, FILE_ARG],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output table: .parquet (keeps metadata) or .csv.")],
-    extent: str = EXTENT,
-    bins: int = BINS,
-    sigma: float = SIGMA,
-    hd_bins: int = HD_BINS,
-    nan_mode: str = NAN_MODE,
-    null: list[Path] | None = NULL,
-    shuffles: int = SHUFFLES,
-    seed: int = SEED,
+    maps: MapOptions,
+    nulls: NullOptions,
 ):
     """Score every unit and write one row per unit, with its class (grid, border, head-direction, none)."""
 
     def body():
         from .io import write_table
 
-        _check_common(nan_mode, sigma)
+        maps.check()
         _check_table_out(out)
         with _progress() as p:
-            _, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, null=null,
-                                       shuffles=shuffles, seed=seed, progress=p)  # fmt: skip
+            _, _, table = _load_and_score(file, maps, nulls, progress=p)
         write_table(table, out)
         classes = table["class"].to_pylist()
         summary = ", ".join(f"{c}: {classes.count(c)}" for c in ("grid", "border", "head-direction", "none"))
@@ -240,27 +301,18 @@ def score_cmd(
 
 
 @app.command("plot", epilog=EXIT_STATUS)
-def plot_cmd(
-    file: Annotated[Path, FILE_ARG],
-    out: Path = FIG_DIR,
-    top: int = TOP,
-    extent: str = EXTENT,
-    bins: int = BINS,
-    sigma: float = SIGMA,
-    hd_bins: int = HD_BINS,
-    nan_mode: str = NAN_MODE,
-):
+@_with_option_groups
+def plot_cmd(file: Annotated[Path, FILE_ARG], out: Path = FIG_DIR, top: int = TOP, *, maps: MapOptions):
     """Rate maps and autocorrelograms of the top units by gridness, border maps and polar HD plots."""
 
     def body():
         from .report import make_figures
 
-        _check_common(nan_mode, sigma)
+        maps.check()
         _make_out_dir(out)
         with _progress() as p:
-            data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, progress=p)
-        figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins,
-                            nan_mode=nan_mode)  # fmt: skip
+            data, settings, table = _load_and_score(file, maps, progress=p)
+        figs = make_figures(data, table, top=top, out_dir=out, settings=settings)
         if not figs:
             raise _CliError("nothing to plot: no unit has a finite gridness, border score or head-direction "
                             "tuning (are the activations all NaN or constant?)")  # fmt: skip
@@ -271,18 +323,14 @@ def plot_cmd(
 
 
 @app.command("report", epilog=EXIT_STATUS)
+@_with_option_groups
 def report_cmd(
     file: Annotated[Path, FILE_ARG],
     out: Annotated[Path, typer.Option("--out", "-o", help="Directory for report.html, scores.parquet, figures.")],
     top: int = TOP,
-    extent: str = EXTENT,
-    bins: int = BINS,
-    sigma: float = SIGMA,
-    hd_bins: int = HD_BINS,
-    nan_mode: str = NAN_MODE,
-    null: list[Path] | None = NULL,
-    shuffles: int = SHUFFLES,
-    seed: int = SEED,
+    *,
+    maps: MapOptions,
+    nulls: NullOptions,
     figure: Annotated[
         list[Path] | None,
         typer.Option("--figure", help="A PNG made elsewhere (training curves, decoding error) to embed; repeatable."),
@@ -303,15 +351,13 @@ def report_cmd(
         from .summary import format_headline, headline
 
         extras = list(figure or [])
-        _check_common(nan_mode, sigma)
+        maps.check()
         _check_figures(extras)
         _make_out_dir(out)
         with _progress() as p:
-            data, table = _load_and_score(file, extent, bins, sigma, hd_bins, nan_mode, null=null,
-                                          shuffles=shuffles, seed=seed, progress=p)  # fmt: skip
+            data, settings, table = _load_and_score(file, maps, nulls, progress=p)
         write_table(table, out / "scores.parquet")
-        figs = make_figures(data, table, top=top, out_dir=out, bins=bins, sigma=sigma, hd_bins=hd_bins,
-                            nan_mode=nan_mode)  # fmt: skip
+        figs = make_figures(data, table, top=top, out_dir=out, settings=settings)
         (x0, x1), (y0, y1) = json.loads(table.schema.metadata[b"gridstats"])["config"]["extent"]
         summary = headline(table, side_m=min(x1 - x0, y1 - y0), decoded_positions=data["decoded_positions"],
                            positions=data["positions"])  # fmt: skip

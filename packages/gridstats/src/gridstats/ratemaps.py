@@ -10,38 +10,15 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage, sparse
 
-from ._binning import bin_index, split_samples
-from ._validation import GridstatsInputError, as_float_array, check_bins, check_extent, check_positive, warn
+from ._binning import bin_index, default_extent, split_samples
+from ._validation import check_positive, warn
+from .settings import ScoreSettings
 
 __all__ = ["ratemaps", "default_extent", "smooth_maps", "binned_sums", "accumulate"]
 
 # Samples per chunk in the binning pass: bounds the temporaries to a few MB per unit axis and keeps the
 # float32 partial sums short (about 16 samples per bin at 32 x 32 bins).
 _CHUNK_SAMPLES = 16384
-
-
-def default_extent(positions) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Extent spanned by the finite positions: ``((xmin, xmax), (ymin, ymax))`` in metres.
-
-    Parameters
-    ----------
-    positions : (..., 2) float array, metres
-
-    Returns
-    -------
-    extent : ((xmin, xmax), (ymin, ymax)) floats, metres
-        The min and max of the finite positions; an axis with no spread is widened by 0.5 m each side.
-    """
-    pos = as_float_array(positions, name="positions").reshape(-1, 2)
-    finite = np.isfinite(pos).all(axis=1)
-    if not finite.any():
-        raise GridstatsInputError("expected finite positions, got none; check the positions array")
-    lo = pos[finite].min(axis=0).astype(np.float64)
-    hi = pos[finite].max(axis=0).astype(np.float64)
-    flat = hi <= lo
-    lo[flat] -= 0.5
-    hi[flat] += 0.5
-    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
 def binned_sums(index, values, n_bins):
@@ -160,6 +137,7 @@ def ratemaps(
     positions,
     activations,
     *,
+    settings: ScoreSettings | None = None,
     bins=32,
     extent=None,
     sigma: float = 0.0,
@@ -175,6 +153,9 @@ def ratemaps(
     activations : (..., U) or (...) float array
         Activation of each unit at each sample, with the same leading shape as ``positions``. Without
         the unit axis a single map is returned.
+    settings : ScoreSettings, optional, keyword-only
+        Binning, extent, smoothing and occupancy in one object (:class:`gridstats.ScoreSettings`; its head-direction
+        and gridness fields are not used here), instead of the four keywords below.
     bins : int or (ny, nx) ints, keyword-only
         Number of bins along y and x (an int gives square binning). Default 32.
     extent : ((xmin, xmax), (ymin, ymax)) floats, metres, keyword-only
@@ -210,19 +191,18 @@ def ratemaps(
            [nan,  3.]])
     """
     pos, act, single = split_samples(positions, activations)
-    ny, nx = check_bins(bins)
-    if int(min_occupancy) < 1:
-        raise GridstatsInputError(f"expected min_occupancy >= 1 sample, got {min_occupancy!r}")
+    s = ScoreSettings.from_keywords(settings, bins=bins, extent=extent, sigma=sigma, min_occupancy=min_occupancy)
+    ny, nx = s.bins
     nonfinite_pos = int((~np.isfinite(pos).all(axis=1)).sum())
     if nonfinite_pos:
         warn(f"positions: {nonfinite_pos} samples with non-finite values were dropped")
-    ext = default_extent(pos) if extent is None else check_extent(extent)
+    ext = s.extent_of(pos)
     index = bin_index(pos, ext, ny, nx)
     outside = int((index < 0).sum()) - nonfinite_pos
     if outside:
         warn(f"positions: {outside} samples outside the extent {ext} were dropped")
     sums, counts = binned_sums(index, act, ny * nx)
-    maps, occupancy = maps_from_sums(sums, counts, (ny, nx), min_occupancy=min_occupancy, sigma=sigma, act=act)
+    maps, occupancy = maps_from_sums(sums, counts, (ny, nx), min_occupancy=s.min_occupancy, sigma=s.sigma, act=act)
     if single:
         maps = maps[0]
         if occupancy.ndim == 3:

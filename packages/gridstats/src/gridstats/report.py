@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
 import json
 import warnings
@@ -10,12 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
 from ._atomic import write_bytes
 from ._validation import GridstatsWarning
 from .autocorr import autocorrelograms
 from .headdirection import hd_scores
+from .plots import polar_grid, ratemap_grid, sac_grid, save_figure, spacing_histogram
 from .ratemaps import ratemaps
+from .settings import ScoreSettings
 from .table import METADATA_KEY
 
 __all__ = ["make_figures", "write_report"]
@@ -34,7 +36,8 @@ def _top(values, k, members=None):
     return order[: min(k, int(np.isfinite(v).sum()))]
 
 
-def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36, nan_mode="exclude"):
+def make_figures(data, table, *, top=16, out_dir, settings: ScoreSettings | None = None, bins=32, sigma=0.0,
+                 hd_bins=36, nan_mode="exclude"):  # fmt: skip
     """Write the figures for a scored activations file.
 
     Parameters
@@ -47,8 +50,11 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
         Units per figure. Default 16.
     out_dir : path, keyword-only
         Existing directory; figures are ``<name>.png`` and ``<name>.pdf``.
+    settings : ScoreSettings, optional, keyword-only
+        As used for the table (its extent is ``data["extent"]``; ``nan_mode``: how the SAC figure treats
+        unvisited bins), instead of the four keywords below.
     bins, sigma, hd_bins, nan_mode : keyword-only
-        As used for the table (``nan_mode``: how the SAC figure treats unvisited bins).
+        As used for the table.
 
     Returns
     -------
@@ -63,42 +69,43 @@ def make_figures(data, table, *, top=16, out_dir, bins=32, sigma=0.0, hd_bins=36
     with warnings.catch_warnings():
         # The maps are rebuilt from data that scoring has already warned about: say it once, not twice.
         warnings.simplefilter("ignore", GridstatsWarning)
-        return _make_figures(data, table, top, Path(out_dir), bins, sigma, hd_bins, nan_mode)
+        s = ScoreSettings.from_keywords(settings, bins=bins, sigma=sigma, hd_bins=hd_bins, nan_mode=nan_mode)
+        return _make_figures(data, table, top, Path(out_dir), dataclasses.replace(s, extent=data["extent"]))
 
 
-def _make_figures(data, table, top, out_dir, bins, sigma, hd_bins, nan_mode):
-    ext = data["extent"]
+def _make_figures(data, table, top, out_dir, s: ScoreSettings):
+    ext = s.extent_of(data["positions"])
     col = {k: np.asarray(table[k]) for k in table.column_names if k != "class"}
     cls = table["class"].to_pylist()
     out = {}
     idx = _top(col["score_60"], top, col["is_grid"])
     if idx.size:
-        maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
+        maps = ratemaps(data["positions"], data["activations"][:, idx], settings=s)
         titles = [f"u{u} {cls[u]}\ng60 {col['score_60'][u]:.2f} g90 {col['score_90'][u]:.2f} sp {_m(col['spacing'][u])}"
                   for u in idx]  # fmt: skip
-        fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by 60° gridness (classified grid first)")
-        out["grid_ratemaps"] = plots.save_figure(fig, out_dir / "grid_ratemaps")
-        fig = plots.sac_grid(autocorrelograms(maps, nan_mode=nan_mode), titles, suptitle="Autocorrelograms, top units by 60° gridness (classified grid first)")
-        out["grid_sacs"] = plots.save_figure(fig, out_dir / "grid_sacs")
+        fig = ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by 60° gridness (classified grid first)")
+        out["grid_ratemaps"] = save_figure(fig, out_dir / "grid_ratemaps")
+        fig = sac_grid(autocorrelograms(maps, nan_mode=s.nan_mode), titles, suptitle="Autocorrelograms, top units by 60° gridness (classified grid first)")
+        out["grid_sacs"] = save_figure(fig, out_dir / "grid_sacs")
     idx = _top(col["border"], top, col["is_border"])
     if idx.size:
-        maps = ratemaps(data["positions"], data["activations"][:, idx], bins=bins, extent=ext, sigma=sigma)
+        maps = ratemaps(data["positions"], data["activations"][:, idx], settings=s)
         titles = [f"u{u} {cls[u]}\nb {col['border'][u]:.2f} cM {col['border_cm'][u]:.2f}" for u in idx]
-        fig = plots.ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by border score (classified border first)")
-        out["border_ratemaps"] = plots.save_figure(fig, out_dir / "border_ratemaps")
+        fig = ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by border score (classified border first)")
+        out["border_ratemaps"] = save_figure(fig, out_dir / "border_ratemaps")
     if data.get("headings") is not None:
         idx = _top(col["mvl"], top, col["is_hd"])
         if idx.size:
-            h = hd_scores(data["headings"], data["activations"][:, idx], bins=hd_bins, rayleigh=False)
+            h = hd_scores(data["headings"], data["activations"][:, idx], bins=s.hd_bins, rayleigh=False)
             titles = [f"u{u} {cls[u]}\nR {col['mvl'][u]:.2f} at {round(col['preferred_direction'][u]) % 360}°" for u in idx]
-            fig = plots.polar_grid(h["tuning"], h["bin_centres"], titles, suptitle="Head-direction tuning, top units")
-            out["hd_polar"] = plots.save_figure(fig, out_dir / "hd_polar")
+            fig = polar_grid(h["tuning"], h["bin_centres"], titles, suptitle="Head-direction tuning, top units")
+            out["hd_polar"] = save_figure(fig, out_dir / "hd_polar")
     if np.isfinite(col["spacing"]).any():
         with np.errstate(invalid="ignore"):
             above = col["score_60"] >= col["grid_threshold"]
         side = float(min(ext[0][1] - ext[0][0], ext[1][1] - ext[1][0]))
-        fig = plots.spacing_histogram(col["spacing"], col["spacing"][above], side_m=side)
-        out["spacing_histogram"] = plots.save_figure(fig, out_dir / "spacing_histogram")
+        fig = spacing_histogram(col["spacing"], col["spacing"][above], side_m=side)
+        out["spacing_histogram"] = save_figure(fig, out_dir / "spacing_histogram")
     return out
 
 

@@ -8,12 +8,13 @@ from collections.abc import Callable
 import numpy as np
 
 from ._binning import bin_index, split_samples
-from ._validation import GridstatsInputError, GridstatsWarning, check_bins, check_extent
+from ._validation import GridstatsInputError, GridstatsWarning
 from .fields import border_scores
 from .gridness import grid_scores
 from .headdirection import hd_scores
 from .information import spatial_information
-from .ratemaps import binned_sums, default_extent, maps_from_sums
+from .ratemaps import binned_sums, maps_from_sums
+from .settings import ScoreSettings
 
 __all__ = ["shuffle_thresholds", "null_thresholds", "merge_null_thresholds", "NULL_SCORES"]
 
@@ -40,6 +41,7 @@ def shuffle_thresholds(
     n_shuffles: int = 100,
     min_shift: int | None = None,
     seed: int = 0,
+    settings: ScoreSettings | None = None,
     bins=32,
     extent=None,
     sigma: float = 0.0,
@@ -68,6 +70,8 @@ def shuffle_thresholds(
         Smallest lag; default 5 % of the samples.
     seed : int, keyword-only
         Seed of the ``numpy.random.Generator`` drawing the lags; returned with them. Default 0.
+    settings : ScoreSettings, optional, keyword-only
+        The rate-map, head-direction and gridness options in one object, instead of the seven keywords below.
     bins, extent, sigma, min_occupancy, hd_bins, nan_mode, min_max : keyword-only
         Rate maps and gridness exactly as for :func:`gridstats.score`, which must be given the same
         values (it checks the ``settings`` recorded here): a null built from unsmoothed maps would
@@ -97,25 +101,17 @@ def shuffle_thresholds(
         raise GridstatsInputError("expected an int seed (it is recorded with the thresholds), got None")
     rng = np.random.default_rng(int(seed))
     shifts = rng.integers(min_shift, T - min_shift + 1, size=int(n_shuffles))
-    ny, nx = check_bins(bins)
-    ext = default_extent(pos) if extent is None else check_extent(extent)
-    if nan_mode not in ("exclude", "zero"):
-        raise GridstatsInputError(f"expected nan_mode 'exclude' or 'zero', got {nan_mode!r}")
-    if int(min_occupancy) < 1:
-        raise GridstatsInputError(f"expected min_occupancy >= 1 sample, got {min_occupancy!r}")
-    settings = {"bins": [ny, nx], "extent": [list(ext[0]), list(ext[1])], "sigma": float(sigma),
-                "min_occupancy": int(min_occupancy), "hd_bins": int(hd_bins), "nan_mode": nan_mode,
-                "min_max": bool(min_max)}  # fmt: skip
-    maps_kw = {"sigma": float(sigma), "min_occupancy": int(min_occupancy), "nan_mode": nan_mode,
-               "min_max": bool(min_max)}  # fmt: skip
+    s = ScoreSettings.from_keywords(settings, bins=bins, extent=extent, sigma=sigma, min_occupancy=min_occupancy,
+                                    hd_bins=hd_bins, nan_mode=nan_mode, min_max=min_max).resolve(pos)  # fmt: skip
+    (ny, nx), ext = s.bins, s.extent_of(pos)
     index = bin_index(pos, ext, ny, nx)
     hd = None if headings is None else np.asarray(headings, dtype=np.float64).reshape(-1)
     null = {k: np.full((int(n_shuffles), act.shape[1]), np.nan) for k in NULL_SCORES}
     with warnings.catch_warnings():
         # Degenerate maps warn once when the real data are scored, not once per shuffle.
         warnings.simplefilter("ignore", GridstatsWarning)
-        for i, s in enumerate(shifts):
-            _one_shuffle(i, int(s), index, act, ny, nx, ext, hd, hd_bins, null, maps_kw)
+        for i, lag in enumerate(shifts):
+            _one_shuffle(i, int(lag), index, act, s, hd, null)
             if progress is not None:
                 progress(i + 1, int(n_shuffles))
     return {
@@ -123,26 +119,27 @@ def shuffle_thresholds(
         "n_shuffles": int(n_shuffles),
         "min_shift": min_shift,
         "shifts": shifts,
-        "settings": settings,
+        "settings": s.to_dict(),
         "per_unit": {k: _percentiles(v, percentiles, axis=0) for k, v in null.items()},
         "population": {k: {p: float(t) for p, t in _percentiles(v, percentiles).items()} for k, v in null.items()},
     }
 
 
-def _one_shuffle(i, s, index, act, ny, nx, ext, hd, hd_bins, null, kw):
-    """Scores of shuffle ``i`` (lag ``s`` samples) into row ``i`` of each array in ``null``."""
-    # Pair activation t with position t + s: roll the bin index rather than copy the activations.
-    sums, counts = binned_sums(np.roll(index, -s), act, ny * nx)
+def _one_shuffle(i, lag, index, act, s: ScoreSettings, hd, null) -> None:
+    """Scores of shuffle ``i`` (``lag`` samples) into row ``i`` of each array in ``null``."""
+    (ny, nx), ext = s.bins, s.extent
+    # Pair activation t with position t + lag: roll the bin index rather than copy the activations.
+    sums, counts = binned_sums(np.roll(index, -lag), act, ny * nx)
     # The same map builder and options as score(), so the null matches the scores it judges.
-    maps, occ = maps_from_sums(sums, counts, (ny, nx), min_occupancy=kw["min_occupancy"], sigma=kw["sigma"])
+    maps, occ = maps_from_sums(sums, counts, (ny, nx), min_occupancy=s.min_occupancy, sigma=s.sigma)
     if ny == nx:  # as in score(): non-square maps have no gridness (their rows stay NaN)
-        g = grid_scores(maps, extent=ext, nan_mode=kw["nan_mode"], min_max=kw["min_max"])
+        g = grid_scores(maps, extent=ext, nan_mode=s.nan_mode, min_max=s.min_max)
         null["score_60"][i] = g["score_60"]
         null["score_90"][i] = g["score_90"]
     null["border"][i] = border_scores(maps)["border"]
     null["spatial_info"][i] = spatial_information(maps, occ)
     if hd is not None:
-        null["mvl"][i] = hd_scores(np.roll(hd, -s), act, bins=hd_bins, rayleigh=False)["mvl"]
+        null["mvl"][i] = hd_scores(np.roll(hd, -lag), act, bins=s.hd_bins, rayleigh=False)["mvl"]
 
 
 def merge_null_thresholds(a, b):

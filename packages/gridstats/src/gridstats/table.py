@@ -10,12 +10,13 @@ import numpy as np
 import pyarrow as pa
 
 from ._binning import bin_index, split_samples
-from ._validation import GridstatsInputError, check_bins, check_extent, warn
+from ._validation import GridstatsInputError, warn
 from .fields import border_scores, field_labels, spatial_coherence
 from .gridness import grid_scores
 from .headdirection import hd_from_sums, hd_index
 from .information import spatial_information
-from .ratemaps import accumulate, default_extent, maps_from_sums
+from .ratemaps import accumulate, maps_from_sums
+from .settings import ScoreSettings
 
 __all__ = ["Thresholds", "score", "classify", "METADATA_KEY"]
 
@@ -130,19 +131,13 @@ def classify(scores, *, n_side, thresholds=None, null=None, shuffle=None):
             "grid_threshold": gbar, "border_threshold": bbar, "hd_threshold": hbar}  # fmt: skip
 
 
-def _check_shuffle_settings(shuffle, own):
+def _check_shuffle_settings(shuffle, own: ScoreSettings) -> None:
     """Refuse shuffle thresholds whose null maps were built differently from the maps being scored."""
     theirs = shuffle.get("settings")
     if theirs is None:
         raise GridstatsInputError("expected shuffle thresholds from gridstats.shuffle_thresholds (with their "
                                   "'settings'), got a dict without them")  # fmt: skip
-    diff = []
-    for k, v in own.items():
-        t = theirs.get(k)
-        same = np.allclose(np.asarray(t, dtype=np.float64), np.asarray(v, dtype=np.float64), rtol=1e-12, atol=0) \
-            if k in ("extent", "sigma") and t is not None else t == v
-        if not same:
-            diff.append(f"{k} {t!r} (shuffles) vs {v!r}")
+    diff = own.differences(theirs)
     if diff:
         raise GridstatsInputError("expected shuffle thresholds computed with the settings of the scores, got "
                                   + "; ".join(diff) + "; pass the same options to shuffle_thresholds")
@@ -177,6 +172,7 @@ def score(
     headings,
     activations,
     *,
+    settings: ScoreSettings | None = None,
     bins=32,
     extent=None,
     sigma: float = 0.0,
@@ -198,6 +194,9 @@ def score(
         Without headings the head-direction columns are NaN.
     activations : (..., U) float array
         Leading shape ``(T,)`` or ``(N, steps)``, as ``positions``.
+    settings : ScoreSettings, optional, keyword-only
+        Every rate-map, head-direction and gridness option in one object (:class:`gridstats.ScoreSettings`),
+        instead of the seven keywords below (which build one; giving both is an error).
     bins, extent, sigma, min_occupancy : keyword-only
         Rate-map binning, smoothing and least samples per visited bin (see :func:`gridstats.ratemaps`);
         the extent defaults to the positions' min and max. Non-square maps (``bins=(ny, nx)``, ny != nx) get NaN
@@ -230,8 +229,10 @@ def score(
     pos, act, single = split_samples(positions, activations)
     if single:
         act = act.reshape(-1, 1)
-    ny, nx = check_bins(bins)
-    ext = default_extent(pos) if extent is None else check_extent(extent)
+    s = ScoreSettings.from_keywords(settings, bins=bins, extent=extent, sigma=sigma, min_occupancy=min_occupancy,
+                                    hd_bins=hd_bins, nan_mode=nan_mode, min_max=min_max).resolve(pos)  # fmt: skip
+    ny, nx = s.bins
+    ext = s.extent_of(pos)
     # One pass over the activations bins them by place and, with headings, by direction.
     binnings = [(bin_index(pos, ext, ny, nx), ny * nx)]
     if headings is not None:
@@ -240,22 +241,18 @@ def score(
             raise GridstatsInputError(
                 f"expected headings of shape {np.shape(positions)[:-1]} to match positions, got {hd.shape}"
             )
-        binnings.append((hd_index(hd.reshape(-1).astype(np.float64), hd_bins), hd_bins))
+        binnings.append((hd_index(hd.reshape(-1).astype(np.float64), s.hd_bins), s.hd_bins))
     dropped = int((binnings[0][0] < 0).sum())
     if dropped:
         warn(f"positions: {dropped} samples outside the extent {ext} or non-finite were dropped")
     results, sumsq = accumulate(act, binnings, sumsq_of=1 if headings is not None else None)
-    if int(min_occupancy) < 1:
-        raise GridstatsInputError(f"expected min_occupancy >= 1 sample, got {min_occupancy!r}")
     if shuffle is not None:
-        _check_shuffle_settings(shuffle, {"bins": [ny, nx], "extent": [list(ext[0]), list(ext[1])],
-                                          "sigma": float(sigma), "min_occupancy": int(min_occupancy),
-                                          "hd_bins": int(hd_bins), "nan_mode": nan_mode,
-                                          "min_max": bool(min_max)})  # fmt: skip
-    maps, occupancy = maps_from_sums(*results[0], (ny, nx), sigma=sigma, min_occupancy=min_occupancy, act=act)
+        _check_shuffle_settings(shuffle, s)
+    sums, counts = results[0]
+    maps, occupancy = maps_from_sums(sums, counts, (ny, nx), sigma=s.sigma, min_occupancy=s.min_occupancy, act=act)
     U = maps.shape[0]
     if ny == nx:
-        g = grid_scores(maps, extent=ext, nan_mode=nan_mode, min_max=min_max)
+        g = grid_scores(maps, extent=ext, nan_mode=s.nan_mode, min_max=s.min_max)
     else:
         # Gridness needs square maps (the annuli are discs of the SAC): NaN rather than an error, so the
         # other scores of a rectangular binning are still reported.
@@ -275,7 +272,7 @@ def score(
         w = np.where(np.isfinite(maps), occ, 0)
         cols["mean_activation"] = np.nansum(maps * w, axis=(-2, -1)) / w.sum(axis=(-2, -1))
     if headings is not None:
-        h = hd_from_sums(*results[1], hd_bins, sumsq=sumsq)
+        h = hd_from_sums(*results[1], s.hd_bins, sumsq=sumsq)
         cols["mvl"], cols["preferred_direction"], cols["rayleigh_p"] = h["mvl"], h["preferred"], h["rayleigh_p"]
     else:
         cols["mvl"] = cols["preferred_direction"] = cols["rayleigh_p"] = np.full(U, np.nan)
@@ -286,8 +283,7 @@ def score(
             for p, v in per.items():
                 cols[f"{name}_p{p}"] = np.asarray(v, dtype=np.float64)
     meta = {
-        "config": {"bins": [ny, nx], "extent": [list(ext[0]), list(ext[1])], "sigma": sigma, "min_occupancy": int(min_occupancy), "hd_bins": hd_bins,
-                   "nan_mode": nan_mode, "min_max": min_max, "n_samples": int(pos.shape[0]), "n_units": U},
+        "config": {**s.to_dict(), "n_samples": int(pos.shape[0]), "n_units": U},
         "thresholds": dataclasses.asdict(t),
         "null": null,
         "shuffle": None if shuffle is None else {k: shuffle.get(k) for k in ("seed", "n_shuffles", "min_shift", "shifts",
