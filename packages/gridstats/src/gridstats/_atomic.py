@@ -13,7 +13,9 @@ import errno
 import os
 import secrets
 import shutil
+from collections.abc import Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 __all__ = ["GridstatsOutputError", "atomic_write", "write_bytes", "output_error"]
 
@@ -44,7 +46,7 @@ def _free_space(folder: Path) -> str:
         return "free space unknown"
 
 
-def output_error(exc: OSError, path, *, action: str = "write") -> GridstatsOutputError:
+def output_error(exc: OSError, path: str | os.PathLike[str], *, action: str = "write") -> GridstatsOutputError:
     """Turn the OSError of a failed write of ``path`` into one line that says what to do.
 
     Parameters
@@ -99,7 +101,7 @@ def _fsync_dir(folder: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_write(path):
+def atomic_write(path: str | os.PathLike[str]) -> Iterator[BinaryIO]:
     """Open a temporary file beside ``path`` for writing bytes; on success it replaces ``path``.
 
     Parameters
@@ -141,7 +143,7 @@ def atomic_write(path):
     _fsync_dir(path.parent)
 
 
-def write_bytes(data: bytes, path) -> Path:
+def write_bytes(data: bytes | memoryview, path: str | os.PathLike[str]) -> Path:
     """Write ``data`` to ``path`` atomically (see :func:`atomic_write`); return ``path`` as a Path."""
     path = Path(path)
     with atomic_write(path) as f:

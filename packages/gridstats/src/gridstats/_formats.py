@@ -11,8 +11,13 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ._files import check_input_file
 from ._validation import GridstatsInputError
@@ -26,12 +31,14 @@ FORMAT = {".npz": "an .npz archive", ".npy": "an .npy array", ".h5": "an HDF5 fi
           ".parquet": "a Parquet file"}  # fmt: skip
 _NPY_MAGIC = b"\x93NUMPY"
 
+# What a reader found: the raw arrays under the documented keys, and 'config' as stored (unchecked).
+Raw = dict[str, Any]
 
-def read_error(exc) -> bool:
+
+def read_error(exc: BaseException) -> bool:
     """Whether ``exc``, raised while parsing a file, means the file is damaged or foreign (not a bug here)."""
     import struct
     import tokenize
-    import zipfile
     import zlib
 
     # Each parser fails its own way depending on where a file breaks: zipfile (BadZipFile, zlib.error,
@@ -43,7 +50,7 @@ def read_error(exc) -> bool:
     return isinstance(exc, known) or type(exc).__module__.split(".")[0] in ("pyarrow", "h5py")
 
 
-def _npy_header(f, where: str, available: int):
+def _npy_header(f: IO[bytes], where: str, available: int) -> tuple[tuple[int, ...], bool, np.dtype[Any], int]:
     """Parse the header of an .npy stream at its start and check it against the bytes there.
 
     Returns ``(shape, fortran, dtype, header_length)``. Refuses a foreign or damaged header, a pickled
@@ -83,9 +90,7 @@ def _npy_header(f, where: str, available: int):
     return shape, fortran, dtype, header
 
 
-def _read_npz(path):
-    import zipfile
-
+def _read_npz(path: Path) -> Raw:
     out = {}
     with zipfile.ZipFile(path) as zf:
         for info in zf.infolist():
@@ -106,7 +111,8 @@ def _read_npz(path):
     return out
 
 
-def _mapped_member(path, info, shape, fortran, dtype, header):
+def _mapped_member(path: Path, info: zipfile.ZipInfo, shape: tuple[int, ...], fortran: bool, dtype: np.dtype[Any],
+                   header: int) -> NDArray[Any]:  # fmt: skip
     import struct
 
     with open(path, "rb") as f:
@@ -123,7 +129,7 @@ def _mapped_member(path, info, shape, fortran, dtype, header):
     return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order="F" if fortran else "C")
 
 
-def _load_npy(path, *, mmap):
+def _load_npy(path: Path, *, mmap: bool) -> NDArray[Any]:
     size = path.stat().st_size
     with open(path, "rb") as f:
         shape, fortran, dtype, header = _npy_header(f, str(path), size)
@@ -132,7 +138,7 @@ def _load_npy(path, *, mmap):
     return np.load(path, allow_pickle=False)
 
 
-def _read_npy(path):
+def _read_npy(path: Path) -> Raw:
     # A bare .npy holds only the activations; positions and headings come from siblings
     # <stem>.positions.npy and <stem>.headings.npy.
     out = {"activations": _load_npy(path, mmap=True)}
@@ -156,7 +162,7 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _GCOL = b"GCOL\x01\x00\x00\x00"  # a global heap collection, version 1 (the only one HDF5 writes)
 
 
-def _check_global_heaps(path, ds=None):
+def _check_global_heaps(path: Path, ds: Any = None) -> None:
     """Refuse a damaged global heap before HDF5 parses it.
 
     Variable-length strings (the 'config' dataset or attribute) live in global heap collections. HDF5 2.0
@@ -210,7 +216,7 @@ def _check_global_heaps(path, ds=None):
                 p += need
 
 
-def _read_h5(path):
+def _read_h5(path: Path) -> Raw:
     import h5py
 
     out = {}
@@ -246,7 +252,7 @@ def _read_h5(path):
     return out
 
 
-def _column_to_numpy(col, name, path):
+def _column_to_numpy(col: Any, name: str, path: Path) -> NDArray[Any]:
     import pyarrow as pa
 
     arr = col.combine_chunks() if hasattr(col, "combine_chunks") else col
@@ -267,7 +273,7 @@ def _column_to_numpy(col, name, path):
     return arr.to_numpy(zero_copy_only=False).reshape(shape)
 
 
-def _read_parquet(path):
+def _read_parquet(path: Path) -> Raw:
     import pyarrow.parquet as pq
 
     table = pq.read_table(path)
@@ -291,13 +297,13 @@ def _read_parquet(path):
     return out
 
 
-def could_not_read(path, suffix, exc) -> str:
+def could_not_read(path: Path, suffix: str, exc: BaseException) -> str:
     detail = " ".join(str(exc).split()) or type(exc).__name__  # h5py's messages span lines
     return (f"{path}: could not read it as {suffix} ({detail[:300]}); expected {FORMAT[suffix]}: the file is "
             "damaged, cut short or of another format; write it again")  # fmt: skip
 
 
-def check_numbers(arr, key, path):
+def check_numbers(arr: NDArray[Any], key: str, path: Path) -> None:
     kind = arr.dtype.kind
     if kind in "fiu":
         return
@@ -308,4 +314,4 @@ def check_numbers(arr, key, path):
 
 
 # Reader of each suffix: path -> the raw arrays (and 'config') it found.
-READERS = {".npz": _read_npz, ".npy": _read_npy, ".h5": _read_h5, ".hdf5": _read_h5, ".parquet": _read_parquet}
+READERS: dict[str, Callable[[Path], Raw]] = {".npz": _read_npz, ".npy": _read_npy, ".h5": _read_h5, ".hdf5": _read_h5, ".parquet": _read_parquet}

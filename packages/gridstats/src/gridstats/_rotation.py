@@ -10,12 +10,15 @@ then applied to all units in one product. Only the output bins that a caller nee
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import ndimage, sparse, special
+
+from ._validation import FloatArray
 
 __all__ = ["prefilter", "rotation_operator", "rotate90_source"]
 
 
-def prefilter(x):
+def prefilter(x: NDArray[np.float64]) -> NDArray[np.float64]:
     """B-spline coefficients of each (..., M, M) array, as ``ndimage.rotate`` computes them.
 
     The filter is separable; filtering the last two axes of the whole batch (and not the batch axis)
@@ -25,7 +28,7 @@ def prefilter(x):
     return ndimage.spline_filter1d(c, 3, axis=-2, mode="constant", output=np.float64)
 
 
-def _source_coordinates(M, angle, out_flat):
+def _source_coordinates(M: int, angle: float, out_flat: NDArray[np.integer]) -> tuple[FloatArray, FloatArray]:
     """Input (row, col) that ``ndimage.rotate(..., reshape=False)`` samples for each output bin."""
     c, s = special.cosdg(angle), special.sindg(angle)
     rot = np.array([[c, s], [-s, c]])
@@ -36,18 +39,18 @@ def _source_coordinates(M, angle, out_flat):
     return src[0], src[1]
 
 
-def _bspline3(t):
+def _bspline3(t: FloatArray) -> FloatArray:
     t = np.abs(t)
     return np.where(t < 1, 2 / 3 - t * t + t**3 / 2, np.where(t < 2, (2 - t) ** 3 / 6, 0.0))
 
 
-def _mirror(i, M):
+def _mirror(i: NDArray[np.int64], M: int) -> NDArray[np.int64]:
     # Same extension as the spline prefilter for mode "constant": reflect about the edge sample.
     i = np.abs(i)
     return np.where(i > M - 1, 2 * (M - 1) - i, i)
 
 
-def rotation_operator(M, angle, out_flat):
+def rotation_operator(M: int, angle: float, out_flat: NDArray[np.integer]) -> sparse.csr_matrix:
     """Sparse (len(out_flat), M*M) matrix taking spline coefficients to the rotated values.
 
     Parameters
@@ -84,7 +87,7 @@ def rotation_operator(M, angle, out_flat):
     return op
 
 
-def rotate90_source(M, out_flat):
+def rotate90_source(M: int, out_flat: NDArray[np.integer]) -> NDArray[np.intp]:
     """Flat input index that a 90-degree ``ndimage.rotate`` reads for each output bin.
 
     A quarter turn maps the grid onto itself, so the rotation is an exact permutation:

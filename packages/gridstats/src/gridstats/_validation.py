@@ -12,10 +12,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["GridstatsInputError", "GridstatsWarning", "Extent"]
+__all__ = ["GridstatsInputError", "GridstatsWarning", "Extent", "FloatArray"]
 
 # ((xmin, xmax), (ymin, ymax)) in metres, with min < max: what check_extent returns.
 Extent = tuple[tuple[float, float], tuple[float, float]]
+# What most functions return: float64 arrays.
+FloatArray = NDArray[np.float64]
 
 
 class GridstatsInputError(ValueError):

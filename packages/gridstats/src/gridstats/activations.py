@@ -8,18 +8,33 @@ The keys are documented in docs/gridstats.md, section "Activations files". Every
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
+from typing import Any, TypedDict
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._files import check_input_file
 from ._formats import FORMAT, READERS, SUFFIXES, check_numbers, could_not_read, read_error
-from ._validation import GridstatsInputError, check_extent, warn
+from ._validation import Extent, GridstatsInputError, check_extent, warn
 
-__all__ = ["read_activations"]
+__all__ = ["read_activations", "ActivationsData"]
 
 
-def _decode(v):
+class ActivationsData(TypedDict):
+    """What :func:`read_activations` returns (see there); samples flattened in order."""
+
+    activations: NDArray[Any]  # (T, U), the file's dtype (float32 stays float32)
+    positions: NDArray[Any]  # (T, 2), metres
+    headings: NDArray[Any] | None  # (T,), radians
+    decoded_positions: NDArray[Any] | None  # (T, 2), metres: a network's position estimate
+    extent: Extent | None  # ((xmin, xmax), (ymin, ymax)), metres
+    config: dict[str, Any] | None  # the file's 'config' JSON object
+    path: str
+
+
+def _decode(v: Any) -> Any:
     if isinstance(v, np.ndarray) and v.shape == () and v.dtype.kind in "SUO":
         v = v.item()
     if isinstance(v, (bytes, np.bytes_)):
@@ -27,7 +42,7 @@ def _decode(v):
     return v
 
 
-def _parse_config(v, path):
+def _parse_config(v: Any, path: Path) -> dict[str, Any] | None:
     if v is None:
         return None
     try:
@@ -44,7 +59,7 @@ def _parse_config(v, path):
     return parsed
 
 
-def read_activations(path, *, extent=None):
+def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None = None) -> ActivationsData:
     """Read an activations file.
 
     Parameters
@@ -135,18 +150,19 @@ def read_activations(path, *, extent=None):
         ext = None
     config = _parse_config(raw.get("config"), path)
     finite = {}
-    for key, arr in (("positions", pos), ("headings", hd)):
-        if arr is not None and arr.dtype.kind == "f" and arr.size:
-            finite[key] = int(np.isfinite(arr).sum())
+    sampled: list[tuple[str, NDArray[Any] | None]] = [("positions", pos), ("headings", hd)]
+    for key, values in sampled:
+        if values is not None and values.dtype.kind == "f" and values.size:
+            finite[key] = int(np.isfinite(values).sum())
     if finite.get("positions", 1) == 0:
         raise GridstatsInputError(
             f"{path}: expected finite 'positions', got all {pos.size} values NaN or infinite; nothing can be binned"
         )
     # Reported here by name; the scorer then drops those samples. (Non-finite activations are counted by
     # the binning pass itself, which saves a scan of the largest array.)
-    for key, arr in (("positions", pos), ("headings", hd)):
-        if key in finite and finite[key] < arr.size:
-            warn(f"{path}: '{key}' holds {arr.size - finite[key]} non-finite values")
+    for key, values in sampled:
+        if values is not None and key in finite and finite[key] < values.size:
+            warn(f"{path}: '{key}' holds {values.size - finite[key]} non-finite values")
     return {
         "activations": act.reshape(-1, act.shape[-1]),
         "positions": pos.reshape(-1, 2),

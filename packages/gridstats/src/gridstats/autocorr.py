@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.fft as sfft
+from numpy.typing import ArrayLike, NDArray
 
-from ._validation import GridstatsInputError, check_maps, warn
+from ._validation import FloatArray, GridstatsInputError, check_maps, warn
 
 __all__ = ["autocorrelograms"]
 
 
 
-def batch_size(M):
+def batch_size(M: int) -> int:
     """Maps per batch for (M, M) arrays: about 1 MB of float64 per temporary.
 
     Measured on the 2-core reference machine: at 32 x 32 maps, batches of ~32 run 3-10 times faster than
@@ -34,7 +35,7 @@ _VAR_TOL = 1e-8
 _DIRECT_TOL = 1e-4
 
 
-def _direct_xcorr(a, b):
+def _direct_xcorr(a: FloatArray, b: FloatArray) -> FloatArray:
     """sum_x a(x) b(x + s) for every shift s by direct sums (no FFT), for (B, ny, nx) batches.
 
     For each row shift dy, G[x, x'] = sum_y a[y, x] b[y + dy, x'] is one batched matrix product; the
@@ -55,7 +56,7 @@ def _direct_xcorr(a, b):
     return out
 
 
-def deepmind_sac(maps):
+def deepmind_sac(maps: ArrayLike) -> FloatArray:
     """DeepMind's ``calculate_sac`` (NaN read as 0) with direct sums, for a (B, ny, nx) batch.
 
     The formula is DeepMind's, on the raw (uncentred) values: ``r = (Σab/n − ΣaΣb/n²) / (σ_a σ_b)``,
@@ -77,13 +78,14 @@ def deepmind_sac(maps):
     return np.where(np.isfinite(r), r, 0.0)
 
 
-def _fft(x, P, workers):
+def _fft(x: FloatArray, P: tuple[int, int], workers: int) -> NDArray[np.complex128]:
     """Zero-padded 2-D real FFT, one axis at a time so the all-zero padding rows are never transformed."""
     a = sfft.rfft(x, n=P[1], axis=-1, workers=workers)
     return sfft.fft(a, n=P[0], axis=-2, workers=workers, overwrite_x=True)
 
 
-def _xcorr(fa, fb, shape, P, workers):
+def _xcorr(fa: NDArray[np.complex128], fb: NDArray[np.complex128], shape: tuple[int, int], P: tuple[int, int],
+           workers: int) -> FloatArray:  # fmt: skip
     """sum_x a(x) b(x + s) for every shift s, from the spectra of a and b, cropped to the (2ny-1, 2nx-1) grid."""
     ny, nx = shape
     c = sfft.irfft2(np.conj(fa) * fb, s=P, axes=(-2, -1), workers=workers)
@@ -96,7 +98,7 @@ def _xcorr(fa, fb, shape, P, workers):
     return out
 
 
-def _box_sums(f, ny, nx):
+def _box_sums(f: FloatArray, ny: int, nx: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Pair counts and sums of f and f^2 over the overlap O(s) = {x : x and x + s inside} of every shift s.
 
     Along each axis of length L, the window for shift d is [max(0, -d), L - max(0, d)): for d <= 0 that is
@@ -120,12 +122,13 @@ def _box_sums(f, ny, nx):
     return n, out[:B], out[B:]
 
 
-def _flip(x):
+def _flip(x: FloatArray) -> FloatArray:
     """Value at shift -s for every shift s (the centred grid is symmetric about its middle)."""
     return x[..., ::-1, ::-1]
 
 
-def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
+def sac_batch(maps: FloatArray, valid: NDArray[np.bool_], *, min_overlap: int = 2, nan_mode: str = "exclude",
+              workers: int = 1) -> FloatArray:  # fmt: skip
     """SACs of a (B, ny, nx) batch with validity mask ``valid``; see :func:`autocorrelograms`."""
     if nan_mode == "zero":
         raw = maps
@@ -193,7 +196,7 @@ def sac_batch(maps, valid, *, min_overlap=2, nan_mode="exclude", workers=1):
     return r
 
 
-def autocorrelograms(ratemaps, *, nan_mode: str = "exclude", min_overlap: int = 2):
+def autocorrelograms(ratemaps: ArrayLike, *, nan_mode: str = "exclude", min_overlap: int = 2) -> FloatArray:
     """Spatial autocorrelogram of each map.
 
     Parameters

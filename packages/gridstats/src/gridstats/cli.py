@@ -12,11 +12,18 @@ import typing
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from types import FrameType
+from typing import TYPE_CHECKING, Annotated, Any, TextIO
 
 import typer
 
 from .settings import ScoreSettings
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+    from rich.progress import Progress, TaskID
+
+    from .activations import ActivationsData
 
 EXIT_STATUS = (
     "Exit status: 0 ok; 1 runtime failure (disk full, unwritable folder, out of memory; an earlier output of "
@@ -131,11 +138,12 @@ def _say(msg: str) -> None:
     print("gridstats: " + " ".join(str(msg).split()), file=sys.stderr)
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None):
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: TextIO | None = None, line: str | None = None) -> None:  # fmt: skip
     _say(f"warning: {message}")
 
 
-def _parse_extent(text):
+def _parse_extent(text: str | None) -> tuple[tuple[float, float], tuple[float, float]] | None:
     if text is None:
         return None
     try:
@@ -180,7 +188,7 @@ def _make_out_dir(out: Path) -> None:
         raise output_error(exc, out, action="create the directory") from None
 
 
-def _check_figures(extras) -> None:
+def _check_figures(extras: list[Path]) -> None:
     from ._files import check_input_file
 
     for f in extras:
@@ -193,21 +201,23 @@ def _check_figures(extras) -> None:
             raise _CliError(f"expected --figure to name a PNG image, got {f} starting {head!r}; export it as PNG")
 
 
-def _progress():
+def _progress() -> Progress:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                     transient=True, disable=not sys.stderr.isatty())  # fmt: skip
 
 
-def _load_and_score(file: Path, maps: MapOptions, nulls: NullOptions | None = None, *, progress=None):
+def _load_and_score(
+    file: Path, maps: MapOptions, nulls: NullOptions | None = None, *, progress: Progress | None = None
+) -> tuple[ActivationsData, ScoreSettings, pa.Table]:
     """Read ``file``, score it with these options against the nulls: ``(data, settings, table)``."""
     from .io import read_activations
     from .shuffle import merge_null_thresholds, null_thresholds, shuffle_thresholds
     from .table import score
 
-    def step(task, text):
-        if progress is not None:
+    def step(task: TaskID | None, text: str) -> None:
+        if progress is not None and task is not None:
             progress.update(task, description=text)
             progress.advance(task)
 
@@ -232,7 +242,7 @@ def _load_and_score(file: Path, maps: MapOptions, nulls: NullOptions | None = No
         sub = progress.add_task("shuffles", total=shuffles) if progress else None
         shuf = shuffle_thresholds(
             data["positions"], data["headings"], data["activations"], n_shuffles=shuffles, seed=nulls.seed,
-            settings=settings, progress=(lambda i, n: progress.update(sub, completed=i)) if progress else None,
+            settings=settings, progress=(lambda i, n: progress.update(sub, completed=i)) if progress and sub is not None else None,
         )  # fmt: skip
     step(task, "scoring")
     source = {"file": str(file), "null_file": " and ".join(map(str, paths)) or None,
@@ -243,7 +253,7 @@ def _load_and_score(file: Path, maps: MapOptions, nulls: NullOptions | None = No
     return data, settings, table
 
 
-def _guard(fn):
+def _guard(fn: Callable[[], None]) -> None:
     """Run a command body; turn each expected failure into one line on stderr and its exit status.
 
     2 for invalid input (an option value, a file), 1 for a runtime failure (a write, memory), 130 for
@@ -282,10 +292,10 @@ def score_cmd(
     out: Annotated[Path, typer.Option("--out", "-o", help="Output table: .parquet (keeps metadata) or .csv.")],
     maps: MapOptions,
     nulls: NullOptions,
-):
+) -> None:
     """Score every unit and write one row per unit, with its class (grid, border, head-direction, none)."""
 
-    def body():
+    def body() -> None:
         from .io import write_table
 
         maps.check()
@@ -302,10 +312,10 @@ def score_cmd(
 
 @app.command("plot", epilog=EXIT_STATUS)
 @_with_option_groups
-def plot_cmd(file: Annotated[Path, FILE_ARG], out: Path = FIG_DIR, top: int = TOP, *, maps: MapOptions):
+def plot_cmd(file: Annotated[Path, FILE_ARG], out: Path = FIG_DIR, top: int = TOP, *, maps: MapOptions) -> None:
     """Rate maps and autocorrelograms of the top units by gridness, border maps and polar HD plots."""
 
-    def body():
+    def body() -> None:
         from .report import make_figures
 
         maps.check()
@@ -335,7 +345,7 @@ def report_cmd(
         list[Path] | None,
         typer.Option("--figure", help="A PNG made elsewhere (training curves, decoding error) to embed; repeatable."),
     ] = None,
-):
+) -> None:
     """A self-contained HTML page: the headline numbers, class counts, every figure and the score table.
 
     Also writes scores.parquet, summary.json and headline.txt (top gridness, units above the null threshold and
@@ -343,7 +353,7 @@ def report_cmd(
     headline.
     """
 
-    def body():
+    def body() -> None:
         import json
 
         from .io import write_table
@@ -372,7 +382,7 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM, raised where the program is (as Ctrl-C is), so that writers remove their temporaries."""
 
 
-def _on_sigterm(signum, frame):
+def _on_sigterm(signum: int, frame: FrameType | None) -> None:
     raise _Terminated()
 
 

@@ -7,16 +7,17 @@ readout, for instance) is shifted so that its minimum is 0 first (see :func:`non
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from ._validation import GridstatsInputError, check_maps
+from ._validation import FloatArray, GridstatsInputError, check_maps
 
 __all__ = ["nonnegative", "field_labels", "border_scores", "spatial_coherence"]
 
 _FOUR_CONNECTED = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
 
 
-def nonnegative(maps):
+def nonnegative(maps: ArrayLike) -> FloatArray:
     """Shift each map with a negative value so that its minimum is 0; others are returned unchanged.
 
     Parameters
@@ -34,7 +35,8 @@ def nonnegative(maps):
     return maps - lo
 
 
-def field_labels(maps, *, threshold=0.3, min_area=0.005, max_area=1.0):
+def field_labels(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 0.005,
+                 max_area: float = 1.0) -> tuple[NDArray[np.int64], NDArray[np.int64]]:  # fmt: skip
     """Label the firing fields of each map.
 
     A field is a 4-connected group of visited bins whose rate is at least ``threshold`` times the map's
@@ -93,7 +95,8 @@ def field_labels(maps, *, threshold=0.3, min_area=0.005, max_area=1.0):
     return labels.reshape(*lead, ny, nx), n_fields.reshape(lead)
 
 
-def border_scores(maps, *, threshold=0.3, min_area=0.02, max_area=0.5):
+def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 0.02,
+                  max_area: float = 0.5) -> dict[str, FloatArray]:  # fmt: skip
     """Border score of each map (Solstad et al. 2008).
 
     Parameters
@@ -162,7 +165,7 @@ def border_scores(maps, *, threshold=0.3, min_area=0.02, max_area=0.5):
     return {"border": b.reshape(lead), "border_cm": cm.reshape(lead), "border_dm": dm.reshape(lead)}
 
 
-def spatial_coherence(maps):
+def spatial_coherence(maps: ArrayLike) -> FloatArray:
     """Spatial coherence: correlation of each bin's rate with the mean of its visited neighbours.
 
     Parameters

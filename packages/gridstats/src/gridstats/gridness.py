@@ -12,14 +12,17 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy import sparse
 
 from ._binning import bin_size
 from ._rotation import prefilter, rotation_operator
-from ._validation import GridstatsInputError, check_maps, warn
+from ._validation import FloatArray, GridstatsInputError, check_maps, warn
 from .autocorr import batch_size, sac_batch
 from .peaks import PEAK_NAMES, peaks_batch
 
@@ -31,8 +34,13 @@ _INTERPOLATED = (30, 45, 60)
 _DM_EPS = 1e-5
 
 
+# (half-annulus bins, their quarter-turn sources, annulus membership (n_annuli, bins), the stacked 30/45/60
+# degree rotation operator, annulus areas): what the rotations of one map size need, built once.
+_Geometry = tuple[NDArray[np.intp], NDArray[np.intp], FloatArray, Any, FloatArray]
+
+
 @functools.lru_cache(maxsize=16)
-def _geometry(n, inner, outer):
+def _geometry(n: int, inner: float, outer: tuple[float, ...]) -> _Geometry:
     M = 2 * n - 1
     off = np.arange(M) - (n - 1)
     dy, dx = np.meshgrid(off, off, indexing="ij")
@@ -53,7 +61,8 @@ def _geometry(n, inner, outer):
     return half, inv90, K, A, area
 
 
-def ring_correlations(sac, *, inner_radius=0.2, outer_radii=None, correlation="deepmind"):
+def ring_correlations(sac: ArrayLike, *, inner_radius: float = 0.2, outer_radii: Sequence[float] | None = None,
+                      correlation: str = "deepmind") -> FloatArray:  # fmt: skip
     """Correlation of each SAC with its rotations inside each annulus.
 
     Parameters
@@ -91,7 +100,7 @@ def ring_correlations(sac, *, inner_radius=0.2, outer_radii=None, correlation="d
     return out.reshape(*lead, len(outer), len(ANGLES))
 
 
-def _check_radii(inner_radius, outer_radii):
+def _check_radii(inner_radius: float, outer_radii: Sequence[float] | None) -> tuple[float, tuple[float, ...]]:
     outer = tuple(float(o) for o in (np.linspace(0.4, 1.0, 10) if outer_radii is None else outer_radii))
     if not outer or min(outer) <= inner_radius or inner_radius < 0:
         raise GridstatsInputError(
@@ -100,7 +109,7 @@ def _check_radii(inner_radius, outer_radii):
     return float(inner_radius), outer
 
 
-def _ring_batch(b, geom, correlation, symmetric=False):
+def _ring_batch(b: FloatArray, geom: _Geometry, correlation: str, symmetric: bool = False) -> FloatArray:
     """(B, n_annuli, 7) ring correlations of a (B, M, M) batch of SACs (``symmetric``: exactly point-symmetric)."""
     half, inv90, K, A, area = geom
     h = half.size
@@ -140,7 +149,7 @@ def _ring_batch(b, geom, correlation, symmetric=False):
     return np.stack(cols, axis=-1).transpose(1, 0, 2)
 
 
-def _combine(corr, min_max):
+def _combine(corr: FloatArray, min_max: bool) -> tuple[FloatArray, FloatArray]:
     c = {a: corr[..., j] for j, a in enumerate(ANGLES)}
     if min_max:
         s60 = np.minimum(c[60], c[120]) - np.maximum(np.maximum(c[30], c[90]), c[150])
@@ -151,7 +160,7 @@ def _combine(corr, min_max):
     return s60, s90
 
 
-def _best(score, radii):
+def _best(score: FloatArray, radii: FloatArray) -> tuple[FloatArray, FloatArray]:
     filled = np.where(np.isnan(score), -np.inf, score)
     k = np.argmax(filled, axis=-1)
     best = np.take_along_axis(score, k[..., None], axis=-1)[..., 0]
@@ -159,17 +168,17 @@ def _best(score, radii):
 
 
 def grid_scores(
-    ratemaps,
+    ratemaps: ArrayLike,
     *,
-    sac=None,
-    extent=None,
-    nan_mode="exclude",
-    min_max=False,
-    correlation="deepmind",
-    inner_radius=0.2,
-    outer_radii=None,
-    workers=None,
-):
+    sac: ArrayLike | None = None,
+    extent: ArrayLike | None = None,
+    nan_mode: str = "exclude",
+    min_max: bool = False,
+    correlation: str = "deepmind",
+    inner_radius: float = 0.2,
+    outer_radii: Sequence[float] | None = None,
+    workers: int | None = None,
+) -> dict[str, FloatArray]:
     """60 and 90 degree gridness, best annuli, grid spacing and orientation of each map.
 
     Parameters
@@ -241,7 +250,7 @@ def grid_scores(
     res = {k: np.empty(flat.shape[0]) for k in names}
     step = batch_size(M)
 
-    def run(start):
+    def run(start: int) -> int:
         sl = slice(start, start + step)
         if sac is None:
             b = flat[sl]
@@ -276,7 +285,7 @@ def grid_scores(
     return {k: v.reshape(lead) for k, v in res.items()}
 
 
-def _n_workers(workers, n_tasks):
+def _n_workers(workers: int | None, n_tasks: int) -> int:
     if workers is None or workers < 1:
         workers = os.cpu_count() or 1
     return max(1, min(int(workers), n_tasks))

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
-from ._validation import GridstatsInputError, as_float_array
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import FloatArray, GridstatsInputError, as_float_array
 from .ratemaps import accumulate
 
 __all__ = ["hd_scores", "hd_index", "hd_from_sums"]
 
 
-def hd_scores(headings, activations, *, bins: int = 36, correct_binning: bool = True, rayleigh: bool = True):
+def hd_scores(headings: ArrayLike, activations: ArrayLike, *, bins: int = 36, correct_binning: bool = True,
+              rayleigh: bool = True) -> dict[str, Any]:  # fmt: skip
     """Head-direction tuning of every unit.
 
     Parameters
@@ -63,7 +67,7 @@ def hd_scores(headings, activations, *, bins: int = 36, correct_binning: bool = 
     return out
 
 
-def hd_index(headings, bins):
+def hd_index(headings: NDArray[np.floating], bins: int) -> NDArray[np.int64]:
     """Direction bin of each heading (radians, any range), -1 where not finite."""
     width = 2 * np.pi / bins
     with np.errstate(invalid="ignore"):
@@ -72,7 +76,8 @@ def hd_index(headings, bins):
     return idx.astype(np.int64)
 
 
-def hd_from_sums(sums, counts, bins, *, correct_binning=True, sumsq=None):
+def hd_from_sums(sums: FloatArray, counts: NDArray[np.integer], bins: int, *, correct_binning: bool = True,
+                 sumsq: FloatArray | None = None) -> dict[str, FloatArray]:  # fmt: skip
     """HD scores from per-bin sums (see :func:`hd_scores`); ``sumsq`` (per-unit sum of squares) adds the p-value."""
     width = 2 * np.pi / bins
     with np.errstate(invalid="ignore", divide="ignore"):

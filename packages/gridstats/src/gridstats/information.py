@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._validation import GridstatsInputError, as_float_array, check_maps
+from ._validation import FloatArray, GridstatsInputError, as_float_array, check_maps
 from .fields import nonnegative
 
 __all__ = ["spatial_information"]
 
 
-def spatial_information(ratemaps, occupancy):
+def spatial_information(ratemaps: ArrayLike, occupancy: ArrayLike) -> FloatArray:
     """Skaggs spatial information of each map, in bits per unit activation.
 
     Parameters

@@ -7,7 +7,9 @@ is written atomically (:mod:`gridstats._atomic`).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ._atomic import atomic_write, write_bytes
 from ._files import check_input_file, check_output_folder
@@ -15,11 +17,14 @@ from ._formats import KEYS, SUFFIXES
 from ._validation import GridstatsInputError
 from .activations import read_activations
 
+if TYPE_CHECKING:
+    import pyarrow as pa
+
 __all__ = ["read_activations", "write_table", "write_bytes", "check_input_file", "KEYS"]
 __all__ += ["SUFFIXES", "check_output_folder"]
 
 
-def write_table(table, path) -> Path:
+def write_table(table: pa.Table, path: str | os.PathLike[str]) -> Path:
     """Write a score table as Parquet (metadata kept) or CSV (by suffix), atomically.
 
     Parameters

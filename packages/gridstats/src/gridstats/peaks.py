@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._binning import bin_size
-from ._validation import check_maps
+from ._validation import FloatArray, check_maps
 from .autocorr import batch_size
 
 __all__ = ["sac_peaks"]
@@ -13,7 +14,7 @@ __all__ = ["sac_peaks"]
 PEAK_NAMES = ("spacing", "spacing_bins", "orientation", "n_peaks", "peak_gap", "peak_min")
 
 
-def _row_nanmedian(x):
+def _row_nanmedian(x: FloatArray) -> FloatArray:
     """Median of the finite values of each row (np.nanmedian is slow on many short rows)."""
     srt = np.sort(x, axis=1)  # NaN sorts last
     k = np.isfinite(x).sum(axis=1)
@@ -24,7 +25,7 @@ def _row_nanmedian(x):
     return np.where(k > 0, 0.5 * (lo + hi), np.nan)
 
 
-def _is_local_max(x):
+def _is_local_max(x: FloatArray) -> NDArray[np.bool_]:
     """x >= each of its 8 neighbours (edges compare with -inf), for a (B, M, M) batch."""
     p = np.pad(x, ((0, 0), (1, 1), (1, 1)), constant_values=-np.inf)
     rows = np.maximum(np.maximum(p[:, :-2], p[:, 1:-1]), p[:, 2:])  # max over the 3 rows
@@ -32,7 +33,7 @@ def _is_local_max(x):
     return x >= mx
 
 
-def _refine(filled, u, w, M):
+def _refine(filled: FloatArray, u: NDArray[np.intp], w: NDArray[np.intp], M: int) -> tuple[FloatArray, FloatArray]:
     """Sub-bin peak position (shift from the SAC centre, bins) from a parabola through each axis' 3 values."""
     r, c = np.divmod(w, M)
     n = (M + 1) // 2
@@ -48,7 +49,8 @@ def _refine(filled, u, w, M):
     return out[0], out[1]
 
 
-def peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
+def peaks_batch(sac: FloatArray, bw: float, bh: float, min_distance: float, threshold: float,
+                tolerance: float) -> tuple[FloatArray, ...]:  # fmt: skip
     """The six peaks of a (B, M, M) batch of SACs: the arrays of ``PEAK_NAMES``, each (B,) (see :func:`sac_peaks`).
 
     The batch kernel of :func:`sac_peaks`, shared with :func:`gridstats.grid_scores`: no input checks; ``bw``,
@@ -112,7 +114,8 @@ def peaks_batch(sac, bw, bh, min_distance, threshold, tolerance):
     return spacing, med, orientation, n_peaks.astype(np.float64), peak_gap, peak_min
 
 
-def sac_peaks(sac, *, extent=None, n_bins=None, min_distance=2.0, threshold=0.0, tolerance=0.25):
+def sac_peaks(sac: ArrayLike, *, extent: ArrayLike | None = None, n_bins: tuple[int, int] | None = None,
+              min_distance: float = 2.0, threshold: float = 0.0, tolerance: float = 0.25) -> dict[str, FloatArray]:  # fmt: skip
     """Spacing, orientation and peak count from the six SAC peaks nearest the centre.
 
     Parameters

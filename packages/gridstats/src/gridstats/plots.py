@@ -7,18 +7,24 @@ Agg canvas, so the module works headless and in threads.
 from __future__ import annotations
 
 import io
+import os
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import Colormap
 from matplotlib.figure import Figure
+from numpy.typing import ArrayLike, NDArray
 
 from ._atomic import write_bytes
+from ._validation import Extent
 
 __all__ = ["ratemap_grid", "sac_grid", "polar_grid", "spacing_histogram", "save_figure"]
 
 
-def _layout(n, ncols, size=2.2, polar=False):
+def _layout(n: int, ncols: int, size: float = 2.2, polar: bool = False) -> tuple[Figure, Any]:
     ncols = max(1, min(ncols, n))
     nrows = max(1, int(np.ceil(n / ncols)))
     fig = Figure(figsize=(size * ncols, size * nrows + 0.3), layout="constrained")
@@ -29,13 +35,14 @@ def _layout(n, ncols, size=2.2, polar=False):
     return fig, axes.ravel()[:n]
 
 
-def _cmap(name):
+def _cmap(name: str) -> Colormap:
     from matplotlib import colormaps
 
     return colormaps[name].with_extremes(bad="white")
 
 
-def ratemap_grid(maps, titles, *, extent=None, ncols=4, suptitle=None):
+def ratemap_grid(maps: ArrayLike, titles: Sequence[str], *, extent: Extent | None = None, ncols: int = 4,
+                 suptitle: str | None = None) -> Figure:  # fmt: skip
     """Grid of rate maps.
 
     Parameters
@@ -65,7 +72,7 @@ def ratemap_grid(maps, titles, *, extent=None, ncols=4, suptitle=None):
     return fig
 
 
-def sac_grid(sacs, titles, *, ncols=4, suptitle=None):
+def sac_grid(sacs: ArrayLike, titles: Sequence[str], *, ncols: int = 4, suptitle: str | None = None) -> Figure:
     """Grid of spatial autocorrelograms, masked outside the largest gridness annulus (radius n bins).
 
     Parameters
@@ -98,7 +105,8 @@ def sac_grid(sacs, titles, *, ncols=4, suptitle=None):
     return fig
 
 
-def polar_grid(tuning, centres, titles, *, ncols=4, suptitle=None):
+def polar_grid(tuning: ArrayLike, centres: NDArray[np.floating], titles: Sequence[str], *, ncols: int = 4,
+               suptitle: str | None = None) -> Figure:  # fmt: skip
     """Polar plots of head-direction tuning curves.
 
     Parameters
@@ -131,7 +139,8 @@ def polar_grid(tuning, centres, titles, *, ncols=4, suptitle=None):
     return fig
 
 
-def spacing_histogram(spacing_all, spacing_above, *, side_m, title=None):
+def spacing_histogram(spacing_all: ArrayLike, spacing_above: ArrayLike, *, side_m: float,
+                      title: str | None = None) -> Figure:  # fmt: skip
     """Histogram of grid spacing: all units with a spacing, and those above their gridness null threshold.
 
     Parameters
@@ -148,15 +157,18 @@ def spacing_histogram(spacing_all, spacing_above, *, side_m, title=None):
     b = np.asarray(spacing_above, dtype=np.float64)
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
     edges = np.linspace(0.0, max(side_m, a.max() if a.size else 0.0, b.max() if b.size else 0.0), 33)
-    ax.hist(a, bins=edges, color="0.8", label=f"all units ({a.size})")
-    ax.hist(b, bins=edges, color="C0", label=f"above the gridness null ({b.size})")
+    # matplotlib's stubs ask for a Sequence[float]; it takes the array as it is.
+    bins = cast(Sequence[float], edges)
+    ax.hist(a, bins=bins, color="0.8", label=f"all units ({a.size})")
+    ax.hist(b, bins=bins, color="C0", label=f"above the gridness null ({b.size})")
     ax.axvline(side_m / 3, color="k", ls="--", lw=0.8, label="a third of the side")
     ax.set(xlabel="grid spacing (m)", ylabel="units", title=title or "Autocorrelogram spacing")
     ax.legend(fontsize=8)
     return fig
 
 
-def save_figure(fig, stem, *, formats=("png", "pdf"), dpi=110):
+def save_figure(fig: Figure, stem: str | os.PathLike[str], *, formats: Sequence[str] = ("png", "pdf"),
+                dpi: float = 110) -> list[Path]:  # fmt: skip
     """Write ``fig`` as ``stem.png`` and ``stem.pdf``; return the paths.
 
     Each file is rendered in memory and written atomically (:func:`gridstats._atomic.atomic_write`): a

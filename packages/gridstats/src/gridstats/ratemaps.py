@@ -7,11 +7,14 @@ arena with y pointing up.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage, sparse
 
 from ._binning import bin_index, default_extent, split_samples
-from ._validation import check_positive, warn
+from ._validation import FloatArray, check_positive, warn
 from .settings import ScoreSettings
 
 __all__ = ["ratemaps", "default_extent", "smooth_maps", "binned_sums", "accumulate"]
@@ -21,7 +24,8 @@ __all__ = ["ratemaps", "default_extent", "smooth_maps", "binned_sums", "accumula
 _CHUNK_SAMPLES = 16384
 
 
-def binned_sums(index, values, n_bins):
+def binned_sums(index: NDArray[np.integer], values: NDArray[np.floating],
+                n_bins: int) -> tuple[FloatArray, NDArray[np.int64]]:  # fmt: skip
     """Per-bin sums of every column of ``values`` and per-bin sample counts.
 
     Parameters
@@ -41,7 +45,9 @@ def binned_sums(index, values, n_bins):
     return sums, counts
 
 
-def accumulate(values, binnings, *, sumsq_of=None):
+def accumulate(
+    values: NDArray[np.floating], binnings: Sequence[tuple[NDArray[np.integer], int]], *, sumsq_of: int | None = None
+) -> tuple[list[tuple[FloatArray, NDArray[np.int64]]], FloatArray | None]:
     """Bin every unit under several binnings in one pass over ``values``.
 
     Parameters
@@ -71,18 +77,19 @@ def accumulate(values, binnings, *, sumsq_of=None):
     sums = np.zeros((total, U))
     bad_sums = None
     sumsq = None if sumsq_of is None else np.zeros(U)
+    sumsq_index = None if sumsq_of is None else binnings[sumsq_of][0]
     counts = [np.bincount(idx[idx >= 0], minlength=nb) for idx, nb in binnings]
     for start in range(0, T, _CHUNK_SAMPLES):
         val = values[start : start + _CHUNK_SAMPLES]
         if val.dtype != dtype:
             val = val.astype(dtype)
-        rows, cols = [], []
+        row_parts, col_parts = [], []
         for (idx, _), off in zip(binnings, offsets[:-1], strict=True):
             i = idx[start : start + _CHUNK_SAMPLES]
             keep = np.flatnonzero(i >= 0)
-            rows.append(i[keep] + off)
-            cols.append(keep)
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
+            row_parts.append(i[keep] + off)
+            col_parts.append(keep)
+        rows, cols = np.concatenate(row_parts), np.concatenate(col_parts)
         onehot = sparse.csr_matrix((np.ones(rows.size, dtype), (rows, cols)), shape=(total, val.shape[0]))
         bad = ~np.isfinite(val)
         if bad.any():
@@ -90,8 +97,8 @@ def accumulate(values, binnings, *, sumsq_of=None):
             b = onehot @ bad.astype(dtype)
             bad_sums = b if bad_sums is None else bad_sums + b
         sums += onehot @ val
-        if sumsq is not None:
-            i = binnings[sumsq_of][0][start : start + _CHUNK_SAMPLES]
+        if sumsq is not None and sumsq_index is not None:
+            i = sumsq_index[start : start + _CHUNK_SAMPLES]
             v = val if (i >= 0).all() else val[i >= 0]
             sumsq += np.einsum("tu,tu->u", v, v, dtype=np.float64)
     out = []
@@ -103,7 +110,7 @@ def accumulate(values, binnings, *, sumsq_of=None):
     return out, sumsq
 
 
-def smooth_maps(maps, *, sigma):
+def smooth_maps(maps: ArrayLike, *, sigma: float) -> FloatArray:
     """Gaussian smoothing that ignores unvisited (NaN) bins and keeps them NaN.
 
     Each visited bin becomes the Gaussian-weighted mean of the visited bins around it (normalised
@@ -134,16 +141,16 @@ def smooth_maps(maps, *, sigma):
 
 
 def ratemaps(
-    positions,
-    activations,
+    positions: ArrayLike,
+    activations: ArrayLike,
     *,
     settings: ScoreSettings | None = None,
-    bins=32,
-    extent=None,
+    bins: int | tuple[int, int] = 32,
+    extent: ArrayLike | None = None,
     sigma: float = 0.0,
     min_occupancy: int = 1,
     return_occupancy: bool = False,
-):
+) -> FloatArray | tuple[FloatArray, NDArray[np.integer]]:
     """Mean activation of every unit in each spatial bin.
 
     Parameters
@@ -210,7 +217,8 @@ def ratemaps(
     return (maps, occupancy) if return_occupancy else maps
 
 
-def maps_from_sums(sums, counts, shape, *, min_occupancy=1, sigma=0.0, act=None):
+def maps_from_sums(sums: FloatArray, counts: NDArray[np.integer], shape: tuple[int, int], *, min_occupancy: int = 1,
+                   sigma: float = 0.0, act: NDArray[np.floating] | None = None) -> tuple[FloatArray, NDArray[np.integer]]:  # fmt: skip
     """Rate maps (U, ny, nx) and occupancy from :func:`binned_sums` output (see :func:`ratemaps`)."""
     ny, nx = shape
     if counts.ndim == 2:

@@ -6,10 +6,14 @@ import base64
 import dataclasses
 import html
 import json
+import os
 import warnings
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._atomic import write_bytes
 from ._validation import GridstatsWarning
@@ -20,13 +24,16 @@ from .ratemaps import ratemaps
 from .settings import ScoreSettings
 from .table import METADATA_KEY
 
+if TYPE_CHECKING:
+    import pyarrow as pa
+
 __all__ = ["make_figures", "write_report"]
 
 _COLUMNS = ("unit", "class", "score_60", "score_90", "spacing", "orientation", "n_peaks", "n_fields", "coherence",
             "border", "mvl", "preferred_direction", "spatial_info")  # fmt: skip
 
 
-def _top(values, k, members=None):
+def _top(values: ArrayLike, k: int, members: ArrayLike | None = None) -> NDArray[np.intp]:
     """Indices of the k best finite values, units of the class (``members``) first."""
     v = np.asarray(values, dtype=np.float64)
     key = np.where(np.isnan(v), np.inf, -v)  # NaN last
@@ -36,8 +43,18 @@ def _top(values, k, members=None):
     return order[: min(k, int(np.isfinite(v).sum()))]
 
 
-def make_figures(data, table, *, top=16, out_dir, settings: ScoreSettings | None = None, bins=32, sigma=0.0,
-                 hd_bins=36, nan_mode="exclude"):  # fmt: skip
+def make_figures(
+    data: Mapping[str, Any],
+    table: pa.Table,
+    *,
+    top: int = 16,
+    out_dir: str | os.PathLike[str],
+    settings: ScoreSettings | None = None,
+    bins: int | tuple[int, int] = 32,
+    sigma: float = 0.0,
+    hd_bins: int = 36,
+    nan_mode: str = "exclude",
+) -> dict[str, list[Path]]:
     """Write the figures for a scored activations file.
 
     Parameters
@@ -73,7 +90,8 @@ def make_figures(data, table, *, top=16, out_dir, settings: ScoreSettings | None
         return _make_figures(data, table, top, Path(out_dir), dataclasses.replace(s, extent=data["extent"]))
 
 
-def _make_figures(data, table, top, out_dir, s: ScoreSettings):
+def _make_figures(data: Mapping[str, Any], table: pa.Table, top: int, out_dir: Path,
+                  s: ScoreSettings) -> dict[str, list[Path]]:  # fmt: skip
     ext = s.extent_of(data["positions"])
     col = {k: np.asarray(table[k]) for k in table.column_names if k != "class"}
     cls = table["class"].to_pylist()
@@ -109,22 +127,24 @@ def _make_figures(data, table, top, out_dir, s: ScoreSettings):
     return out
 
 
-def _m(v):
+def _m(v: float) -> str:
     return "–" if not np.isfinite(v) else f"{v:.2f} m"
 
 
-def _fmt(v):
+def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return "" if np.isnan(v) else f"{v:.3f}"
     return html.escape(str(v))
 
 
-def _img(path, title, link=""):
+def _img(path: str | os.PathLike[str], title: str, link: str = "") -> str:
     b64 = base64.b64encode(Path(path).read_bytes()).decode()
     return f"<h2>{html.escape(title)}{link}</h2><img src='data:image/png;base64,{b64}'>"
 
 
-def write_report(data, table, figures, out_dir, *, summary=None, extra_figures=()):
+def write_report(data: Mapping[str, Any], table: pa.Table, figures: Mapping[str, Sequence[Path]],
+                 out_dir: str | os.PathLike[str], *, summary: Mapping[str, Any] | None = None,
+                 extra_figures: Sequence[str | os.PathLike[str]] = ()) -> Path:  # fmt: skip
     """Write ``report.html`` into ``out_dir``: headline, class counts, every figure (embedded), the table.
 
     Parameters

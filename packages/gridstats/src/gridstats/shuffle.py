@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._binning import bin_index, split_samples
-from ._validation import GridstatsInputError, GridstatsWarning
+from ._validation import FloatArray, GridstatsInputError, GridstatsWarning
 from .fields import border_scores
 from .gridness import grid_scores
 from .headdirection import hd_scores
@@ -16,13 +18,16 @@ from .information import spatial_information
 from .ratemaps import binned_sums, maps_from_sums
 from .settings import ScoreSettings
 
-__all__ = ["shuffle_thresholds", "null_thresholds", "merge_null_thresholds", "NULL_SCORES"]
+__all__ = ["shuffle_thresholds", "null_thresholds", "merge_null_thresholds", "NULL_SCORES", "NullThresholds"]
+
+# Population thresholds: score name -> percentile -> bar (what null_thresholds returns).
+NullThresholds = dict[str, dict[int, float]]
 
 # Scores that get a null threshold (a unit is classified by the first three and "mvl").
 NULL_SCORES = ("score_60", "score_90", "border", "mvl", "spatial_info")
 
 
-def _percentiles(x, percentiles, axis=None):
+def _percentiles(x: FloatArray, percentiles: Sequence[float], axis: int | None = None) -> dict[int, Any]:
     with np.errstate(invalid="ignore"):
         finite = np.isfinite(x).any(axis=axis) if axis is not None else np.isfinite(x).any()
         if not np.any(finite):
@@ -34,24 +39,24 @@ def _percentiles(x, percentiles, axis=None):
 
 
 def shuffle_thresholds(
-    positions,
-    headings,
-    activations,
+    positions: ArrayLike,
+    headings: ArrayLike | None,
+    activations: ArrayLike,
     *,
     n_shuffles: int = 100,
     min_shift: int | None = None,
     seed: int = 0,
     settings: ScoreSettings | None = None,
-    bins=32,
-    extent=None,
+    bins: int | tuple[int, int] = 32,
+    extent: ArrayLike | None = None,
     sigma: float = 0.0,
     min_occupancy: int = 1,
     hd_bins: int = 36,
     nan_mode: str = "exclude",
     min_max: bool = False,
-    percentiles=(95, 99),
+    percentiles: Sequence[float] = (95, 99),
     progress: Callable[[int, int], None] | None = None,
-):
+) -> dict[str, Any]:
     """Per-unit and population null thresholds from circularly shifted activations.
 
     Each shuffle shifts the activation time series of every unit by the same random lag (at least
@@ -125,7 +130,8 @@ def shuffle_thresholds(
     }
 
 
-def _one_shuffle(i, lag, index, act, s: ScoreSettings, hd, null) -> None:
+def _one_shuffle(i: int, lag: int, index: NDArray[np.int64], act: NDArray[np.floating], s: ScoreSettings,
+                 hd: FloatArray | None, null: dict[str, FloatArray]) -> None:  # fmt: skip
     """Scores of shuffle ``i`` (``lag`` samples) into row ``i`` of each array in ``null``."""
     (ny, nx), ext = s.bins, s.extent
     # Pair activation t with position t + lag: roll the bin index rather than copy the activations.
@@ -142,7 +148,7 @@ def _one_shuffle(i, lag, index, act, s: ScoreSettings, hd, null) -> None:
         null["mvl"][i] = hd_scores(np.roll(hd, -lag), act, bins=s.hd_bins, rayleigh=False)["mvl"]
 
 
-def merge_null_thresholds(a, b):
+def merge_null_thresholds(a: NullThresholds, b: NullThresholds) -> NullThresholds:
     """The stricter of two :func:`null_thresholds` results: per score and percentile the larger bar (a score
     present in one only keeps its bar)."""
     out = {k: dict(v) for k, v in a.items()}
@@ -154,7 +160,7 @@ def merge_null_thresholds(a, b):
     return out
 
 
-def null_thresholds(table, *, percentiles=(95, 99)):
+def null_thresholds(table: Any, *, percentiles: Sequence[float] = (95, 99)) -> NullThresholds:
     """Population thresholds from the scores of a null network (for example the untrained model).
 
     Parameters

@@ -11,19 +11,26 @@ so both are reported: box-scale three-lobed patterns beat the null on gridness w
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 __all__ = ["headline", "format_headline"]
 
 
-def _finite_median(v):
-    v = np.asarray(v, dtype=np.float64)
-    v = v[np.isfinite(v)]
-    return float(np.median(v)) if v.size else float("nan")
+def _finite_median(v: ArrayLike) -> float:
+    a = np.asarray(v, dtype=np.float64)
+    a = a[np.isfinite(a)]
+    return float(np.median(a)) if a.size else float("nan")
 
 
-def headline(table, *, side_m, decoded_positions=None, positions=None):
+def headline(table: pa.Table, *, side_m: float, decoded_positions: ArrayLike | None = None,
+             positions: ArrayLike | None = None) -> dict[str, Any]:  # fmt: skip
     """Summary numbers of a score table.
 
     Parameters
@@ -80,7 +87,7 @@ def headline(table, *, side_m, decoded_positions=None, positions=None):
     return out
 
 
-def format_headline(s):
+def format_headline(s: Mapping[str, Any]) -> str:
     """The summary as a few plain-text lines (what ``gridstats report`` prints and writes to headline.txt)."""
     pct = 100.0 * s["frac_above_null_grid"]
     lines = [

@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Mapping
 from importlib import metadata
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
+from numpy.typing import ArrayLike, NDArray
 
 from ._binning import bin_index, split_samples
-from ._validation import GridstatsInputError, warn
+from ._validation import FloatArray, GridstatsInputError, warn
 from .fields import border_scores, field_labels, spatial_coherence
 from .gridness import grid_scores
 from .headdirection import hd_from_sums, hd_index
 from .information import spatial_information
 from .ratemaps import accumulate, maps_from_sums
 from .settings import ScoreSettings
+from .shuffle import NullThresholds
 
 __all__ = ["Thresholds", "score", "classify", "METADATA_KEY"]
 
@@ -70,7 +74,8 @@ class Thresholds:
     null_percentile: int = 95
 
 
-def _null_bar(name, fixed, null, shuffle, percentile, U):
+def _null_bar(name: str, fixed: float, null: NullThresholds | None, shuffle: Mapping[str, Any] | None,
+              percentile: int, U: int) -> FloatArray:  # fmt: skip
     bar = np.full(U, float(fixed))
     for source in (null, shuffle and shuffle.get("per_unit")):
         if source and name in source:
@@ -83,7 +88,8 @@ def _null_bar(name, fixed, null, shuffle, percentile, U):
     return bar
 
 
-def classify(scores, *, n_side, thresholds=None, null=None, shuffle=None):
+def classify(scores: Mapping[str, ArrayLike], *, n_side: int, thresholds: Thresholds | None = None,
+             null: NullThresholds | None = None, shuffle: Mapping[str, Any] | None = None) -> dict[str, NDArray[Any]]:  # fmt: skip
     """Class of each unit: "grid", "border", "head-direction" or "none" (first match in that order).
 
     Parameters
@@ -131,7 +137,7 @@ def classify(scores, *, n_side, thresholds=None, null=None, shuffle=None):
             "grid_threshold": gbar, "border_threshold": bbar, "hd_threshold": hbar}  # fmt: skip
 
 
-def _check_shuffle_settings(shuffle, own: ScoreSettings) -> None:
+def _check_shuffle_settings(shuffle: Mapping[str, Any], own: ScoreSettings) -> None:
     """Refuse shuffle thresholds whose null maps were built differently from the maps being scored."""
     theirs = shuffle.get("settings")
     if theirs is None:
@@ -143,7 +149,7 @@ def _check_shuffle_settings(shuffle, own: ScoreSettings) -> None:
                                   + "; ".join(diff) + "; pass the same options to shuffle_thresholds")
 
 
-def _versions():
+def _versions() -> dict[str, str]:
     out = {}
     for pkg in ("gridstats", "numpy", "scipy", "pyarrow"):
         try:
@@ -153,7 +159,7 @@ def _versions():
     return out
 
 
-def _jsonable(x):
+def _jsonable(x: Any) -> Any:
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -168,23 +174,23 @@ def _jsonable(x):
 
 
 def score(
-    positions,
-    headings,
-    activations,
+    positions: ArrayLike,
+    headings: ArrayLike | None,
+    activations: ArrayLike,
     *,
     settings: ScoreSettings | None = None,
-    bins=32,
-    extent=None,
+    bins: int | tuple[int, int] = 32,
+    extent: ArrayLike | None = None,
     sigma: float = 0.0,
     min_occupancy: int = 1,
     hd_bins: int = 36,
     nan_mode: str = "exclude",
     min_max: bool = False,
     thresholds: Thresholds | None = None,
-    null: dict | None = None,
-    shuffle: dict | None = None,
-    source: dict | None = None,
-):
+    null: NullThresholds | None = None,
+    shuffle: Mapping[str, Any] | None = None,
+    source: Mapping[str, Any] | None = None,
+) -> pa.Table:
     """Every score of every unit, and a classification, as one table.
 
     Parameters
@@ -260,7 +266,7 @@ def score(
         g = {k: np.full(U, np.nan) for k in ("score_60", "score_90", "mask_60", "mask_90", "spacing",
                                              "spacing_bins", "orientation", "peak_gap", "peak_min")}  # fmt: skip
         g["n_peaks"] = np.zeros(U)
-    cols = {"unit": np.arange(U, dtype=np.int64)}
+    cols: dict[str, NDArray[Any]] = {"unit": np.arange(U, dtype=np.int64)}
     cols.update(g)
     cols["n_peaks"] = g["n_peaks"].astype(np.int64)
     cols["n_fields"] = field_labels(maps)[1]
