@@ -2,28 +2,24 @@
 
 from __future__ import annotations
 
-import dataclasses
-import functools
-import inspect
-import math
 import os
 import sys
-import typing
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, Annotated, Any, TextIO
+from typing import TYPE_CHECKING, Annotated, TextIO
 
 import typer
 
-from .settings import ScoreSettings
+from ._options import FIG_DIR, FILE_ARG, TOP, CliError, MapOptions, NullOptions, with_option_groups
 
 if TYPE_CHECKING:
     import pyarrow as pa
     from rich.progress import Progress, TaskID
 
     from .activations import ActivationsData
+    from .settings import ScoreSettings
 
 EXIT_STATUS = (
     "Exit status: 0 ok; 1 runtime failure (disk full, unwritable folder, out of memory; an earlier output of "
@@ -41,98 +37,6 @@ app = typer.Typer(
     epilog=EXIT_STATUS,
 )
 
-FILE_ARG = typer.Argument(help="Activations file: .npz, .h5/.hdf5, .parquet, or .npy (+ <stem>.positions.npy).")
-EXTENT = typer.Option(
-    None, "--extent", metavar="XMIN,XMAX,YMIN,YMAX",
-    help="Arena in metres. Default: the file's 'extent' key, else the positions' min and max.",
-)  # fmt: skip
-BINS = typer.Option(32, "--bins", min=2, help="Spatial bins per side.")
-SIGMA = typer.Option(0.0, "--sigma", min=0.0, help="NaN-aware Gaussian smoothing of the rate maps, in bins.")
-HD_BINS = typer.Option(36, "--hd-bins", min=4, help="Head-direction bins over 360 degrees.")
-NAN_MODE = typer.Option("exclude", "--nan-mode", help="SAC: 'exclude' unvisited bins, or 'zero' (DeepMind).")
-NULL = typer.Option(
-    None, "--null", help="Null activations file (e.g. the untrained network): units must also beat its 95th "
-    "percentile. Repeatable: units must beat every null's.",
-)
-# The cap is far above any useful count (each shuffle costs a full scoring pass) and keeps a typo such as
-# 1e20 a usage error instead of a failed allocation.
-SHUFFLES = typer.Option(0, "--shuffles", min=0, max=100_000,
-                        help="Circular-shift shuffles for per-unit 95th/99th percentiles.")
-SEED = typer.Option(0, "--seed", min=0, help="Seed of the shuffles (recorded in the table's metadata).")
-TOP = typer.Option(16, "--top", min=1, help="Units per figure.")
-FIG_DIR = typer.Option(Path("figs"), "--out", "-o", help="Directory for the PNG and PDF figures.")
-
-
-def _option(option: Any) -> Any:
-    """A field of an option group: its typer option, as every command that takes the group lists it."""
-    return dataclasses.field(metadata={"option": option})
-
-
-@dataclasses.dataclass(frozen=True)
-class MapOptions:
-    """The options of the rate maps, head-direction tuning and SACs, as given: every command takes them."""
-
-    extent: str | None = _option(EXTENT)
-    bins: int = _option(BINS)
-    sigma: float = _option(SIGMA)
-    hd_bins: int = _option(HD_BINS)
-    nan_mode: str = _option(NAN_MODE)
-
-    def check(self) -> None:
-        """The checks typer does not make, named by option (before any file is read)."""
-        if self.nan_mode not in ("exclude", "zero"):
-            raise _CliError(f"expected --nan-mode 'exclude' or 'zero', got {self.nan_mode!r}")
-        if not math.isfinite(self.sigma):
-            raise _CliError(f"expected --sigma to be a finite number of bins >= 0, got {self.sigma!r}")
-
-    def settings(self, extent: Any) -> ScoreSettings:
-        """The settings of these options over ``extent`` (the file's, or --extent)."""
-        return ScoreSettings(bins=self.bins, extent=extent, sigma=self.sigma, hd_bins=self.hd_bins,
-                             nan_mode=self.nan_mode)  # fmt: skip
-
-
-@dataclasses.dataclass(frozen=True)
-class NullOptions:
-    """The nulls that the scores must beat: --null files and --shuffles (score and report)."""
-
-    null: list[Path] | None = _option(NULL)
-    shuffles: int = _option(SHUFFLES)
-    seed: int = _option(SEED)
-
-
-def _with_option_groups(fn: Callable[..., None]) -> Callable[..., None]:
-    """Let a command take an option group (``maps: MapOptions``) as one parameter.
-
-    typer sees the group's options in its place, in the group's order, each declared once above; the command
-    gets them back as one group object.
-    """
-    sig = inspect.signature(fn, eval_str=True)
-    params: list[inspect.Parameter] = []
-    groups: dict[str, Any] = {}
-    for p in sig.parameters.values():
-        if dataclasses.is_dataclass(p.annotation):
-            groups[p.name] = p.annotation
-            hints = typing.get_type_hints(p.annotation)
-            params += [inspect.Parameter(f.name, p.kind, default=f.metadata["option"], annotation=hints[f.name])
-                       for f in dataclasses.fields(p.annotation)]  # fmt: skip
-        else:
-            params.append(p)
-
-    @functools.wraps(fn)
-    def command(**kw: Any) -> None:
-        for name, group in groups.items():
-            kw[name] = group(**{f.name: kw.pop(f.name) for f in dataclasses.fields(group)})
-        fn(**kw)
-
-    command.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]  # read by typer via inspect
-    command.__annotations__ = {p.name: p.annotation for p in params}
-    return command
-
-
-class _CliError(Exception):
-    """An invalid option value (exit status 2)."""
-
-
 def _say(msg: str) -> None:
     # One line, always: some library messages (h5py's) span several.
     print("gridstats: " + " ".join(str(msg).split()), file=sys.stderr)
@@ -143,26 +47,14 @@ def _show_warning(message: Warning | str, category: type[Warning], filename: str
     _say(f"warning: {message}")
 
 
-def _parse_extent(text: str | None) -> tuple[tuple[float, float], tuple[float, float]] | None:
-    if text is None:
-        return None
-    try:
-        v = [float(x) for x in text.split(",")]
-    except ValueError:
-        v = []
-    if len(v) != 4:
-        raise _CliError(f"expected --extent XMIN,XMAX,YMIN,YMAX in metres, got {text!r}")
-    return ((v[0], v[1]), (v[2], v[3]))
-
-
 def _check_table_out(out: Path) -> None:
     from ._files import check_output_folder, what_is_there
 
     if out.suffix.lower() not in (".parquet", ".csv"):
-        raise _CliError(f"expected --out ending in .parquet or .csv, got {out.name!r}")
+        raise CliError(f"expected --out ending in .parquet or .csv, got {out.name!r}")
     there = what_is_there(out)
     if there not in (None, "no file"):
-        raise _CliError(f"expected --out to name a table file, got {there} at {out}; "
+        raise CliError(f"expected --out to name a table file, got {there} at {out}; "
                         f"name a file, e.g. {out / 'scores.parquet'}")  # fmt: skip
     check_output_folder(out.parent, f"an existing directory for {out}")
 
@@ -176,11 +68,11 @@ def _make_out_dir(out: Path) -> None:
     if there == "a directory":
         return
     if there != "no file":
-        raise _CliError(f"expected --out to be a directory, got {there or 'a file'} at {out}; "
+        raise CliError(f"expected --out to be a directory, got {there or 'a file'} at {out}; "
                         "choose another name or move it away")  # fmt: skip
     blocked = blocking_parent(out)
     if blocked is not None:
-        raise _CliError(f"expected --out to be a directory, got {blocked[1]} at {blocked[0]}, where a directory "
+        raise CliError(f"expected --out to be a directory, got {blocked[1]} at {blocked[0]}, where a directory "
                         "should be; choose another place")  # fmt: skip
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -194,11 +86,11 @@ def _check_figures(extras: list[Path]) -> None:
     for f in extras:
         check_input_file(f, "--figure to name an existing .png file")
         if f.suffix.lower() != ".png":
-            raise _CliError(f"expected --figure to name an existing .png file, got {str(f)!r}")
+            raise CliError(f"expected --figure to name an existing .png file, got {str(f)!r}")
         with open(f, "rb") as fh:
             head = fh.read(8)
         if head != b"\x89PNG\r\n\x1a\n":
-            raise _CliError(f"expected --figure to name a PNG image, got {f} starting {head!r}; export it as PNG")
+            raise CliError(f"expected --figure to name a PNG image, got {f} starting {head!r}; export it as PNG")
 
 
 def _progress() -> Progress:
@@ -224,7 +116,7 @@ def _load_and_score(
     paths = list((nulls.null if nulls else None) or [])  # the repeatable --null: a list of paths, or None
     shuffles = nulls.shuffles if nulls else 0
     task = progress.add_task("reading", total=3 + len(paths) + (shuffles > 0)) if progress else None
-    data = read_activations(file, extent=_parse_extent(maps.extent))
+    data = read_activations(file, extent=maps.parsed_extent())
     if data["extent"] is None:
         from ._binning import default_extent
 
@@ -265,7 +157,7 @@ def _guard(fn: Callable[[], None]) -> None:
         warnings.showwarning = _show_warning
         try:
             return fn()
-        except (GridstatsInputError, _CliError, ValueError) as exc:
+        except (GridstatsInputError, CliError, ValueError) as exc:
             _say(f"error: {exc}")
             raise typer.Exit(2) from None
         except OSError as exc:  # the readers turn theirs into GridstatsInputError: what is left is output
@@ -286,7 +178,7 @@ def _guard(fn: Callable[[], None]) -> None:
 
 
 @app.command("score", epilog=EXIT_STATUS)
-@_with_option_groups
+@with_option_groups
 def score_cmd(
     file: Annotated[Path, FILE_ARG],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output table: .parquet (keeps metadata) or .csv.")],
@@ -311,7 +203,7 @@ def score_cmd(
 
 
 @app.command("plot", epilog=EXIT_STATUS)
-@_with_option_groups
+@with_option_groups
 def plot_cmd(file: Annotated[Path, FILE_ARG], out: Path = FIG_DIR, top: int = TOP, *, maps: MapOptions) -> None:
     """Rate maps and autocorrelograms of the top units by gridness, border maps and polar HD plots."""
 
@@ -324,7 +216,7 @@ def plot_cmd(file: Annotated[Path, FILE_ARG], out: Path = FIG_DIR, top: int = TO
             data, settings, table = _load_and_score(file, maps, progress=p)
         figs = make_figures(data, table, top=top, out_dir=out, settings=settings)
         if not figs:
-            raise _CliError("nothing to plot: no unit has a finite gridness, border score or head-direction "
+            raise CliError("nothing to plot: no unit has a finite gridness, border score or head-direction "
                             "tuning (are the activations all NaN or constant?)")  # fmt: skip
         for paths in figs.values():
             print("wrote " + ", ".join(str(x) for x in paths))
@@ -333,7 +225,7 @@ def plot_cmd(file: Annotated[Path, FILE_ARG], out: Path = FIG_DIR, top: int = TO
 
 
 @app.command("report", epilog=EXIT_STATUS)
-@_with_option_groups
+@with_option_groups
 def report_cmd(
     file: Annotated[Path, FILE_ARG],
     out: Annotated[Path, typer.Option("--out", "-o", help="Directory for report.html, scores.parquet, figures.")],
