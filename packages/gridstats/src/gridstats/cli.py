@@ -55,7 +55,7 @@ def _check_table_out(out: Path) -> None:
     there = what_is_there(out)
     if there not in (None, "no file"):
         raise CliError(f"expected --out to name a table file, got {there} at {out}; "
-                        f"name a file, e.g. {out / 'scores.parquet'}")  # fmt: skip
+                       f"name a file, e.g. {out / 'scores.parquet'}")  # fmt: skip
     check_output_folder(out.parent, f"an existing directory for {out}")
 
 
@@ -69,11 +69,11 @@ def _make_out_dir(out: Path) -> None:
         return
     if there != "no file":
         raise CliError(f"expected --out to be a directory, got {there or 'a file'} at {out}; "
-                        "choose another name or move it away")  # fmt: skip
+                       "choose another name or move it away")  # fmt: skip
     blocked = blocking_parent(out)
     if blocked is not None:
         raise CliError(f"expected --out to be a directory, got {blocked[1]} at {blocked[0]}, where a directory "
-                        "should be; choose another place")  # fmt: skip
+                       "should be; choose another place")  # fmt: skip
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -217,7 +217,7 @@ def plot_cmd(file: Annotated[Path, FILE_ARG], out: Path = FIG_DIR, top: int = TO
         figs = make_figures(data, table, top=top, out_dir=out, settings=settings)
         if not figs:
             raise CliError("nothing to plot: no unit has a finite gridness, border score or head-direction "
-                            "tuning (are the activations all NaN or constant?)")  # fmt: skip
+                           "tuning (are the activations all NaN or constant?)")  # fmt: skip
         for paths in figs.values():
             print("wrote " + ", ".join(str(x) for x in paths))
 

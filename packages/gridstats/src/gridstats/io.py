@@ -20,8 +20,8 @@ from .activations import read_activations
 if TYPE_CHECKING:
     import pyarrow as pa
 
-__all__ = ["read_activations", "write_table", "write_bytes", "check_input_file", "KEYS"]
-__all__ += ["SUFFIXES", "check_output_folder"]
+__all__ = ["read_activations", "write_table", "write_bytes", "check_input_file", "check_output_folder", "KEYS",
+           "SUFFIXES"]  # fmt: skip
 
 
 def write_table(table: pa.Table, path: str | os.PathLike[str]) -> Path:

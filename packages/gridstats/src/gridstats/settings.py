@@ -22,8 +22,8 @@ __all__ = ["ScoreSettings", "NanMode"]
 
 NanMode = Literal["exclude", "zero"]
 
-# Fields whose recorded and current values may differ by rounding (an extent computed from float32
-# positions, a sigma that went through a text file) and still count as the same.
+# Fields that count as the same within a relative 1e-12 rather than only when equal, as score() has always
+# compared them with the shuffles' settings.
 _CLOSE = ("extent", "sigma")
 
 
