@@ -49,7 +49,7 @@ demo: setup
 	scripts/experiment.sh $(DEMO_DIR) $(DEMO_RUN) experiment=demo seed=0
 
 # The study at paper scale (docs/results.md): both 100k-trajectory datasets, the fast preset on each (3 seeds),
-# and the paper preset on the physics data. Every stage skips what is already there; see README for run times.
+# and the paper preset on the physics data. Every stage skips what is already there; run times: docs/results.md.
 REPRO_SEEDS ?= 0 1 2
 reproduce: setup
 	trajgen generate --out data/husky-physics-100k --backend physics --shards 100 --per-shard 1000 --workers 2 --seed 0 \
