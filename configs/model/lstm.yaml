@@ -13,9 +13,16 @@ net:
   init: pytorch
   # none (Banino/DeepMind) or relu (non-negative linear layer, Sorscher et al.'s condition for hexagonal grids)
   bottleneck_activation: none
+  # none, or relu: the linear layer reads relu(h_t), so that with bottleneck_activation=relu the whole path to the
+  # scored units is non-negative
+  lstm_activation: none
 # L2 coefficient on the linear layer and readout weights (DeepMind's intended 1e-5 was never added to the loss)
 weight_decay: 0.0
 decayed: [bottleneck.weight, pc_head.weight, hd_head.weight]
+# L2 coefficient on the LSTM's hidden-to-hidden weights, as λ·½‖W_hh‖² (grid-pattern-formation: 1e-4); 0: off
+recurrent_l2: 0.0
+# energy cost on the linear layer's activity, as λ·mean(z²) over batch, time and units; 0: off
+activity_l2: 0.0
 # Gaussian noise std added to [v, sin, cos] inputs during training (robustness experiments)
 input_noise_std: [0.0, 0.0, 0.0]
 # weights of the place and head-direction cross-entropies in the loss (DeepMind: 1, 1); DoS targets need a larger

@@ -12,7 +12,8 @@ from torch.autograd.function import once_differentiable
 from slgcm.errors import ConfigError
 from slgcm.model.softmax import log_softmax
 
-__all__ = ["soft_cross_entropy", "readout_cross_entropy", "l2_penalty", "DEFAULT_DECAYED"]
+__all__ = ["soft_cross_entropy", "readout_cross_entropy", "l2_penalty", "recurrent_penalty", "activity_penalty",
+           "DEFAULT_DECAYED"]
 
 #: DeepMind's regulariser covers the linear layer and both readouts, weights only (models.md §1a).
 DEFAULT_DECAYED = ("bottleneck.weight", "pc_head.weight", "hd_head.weight")
@@ -161,3 +162,24 @@ def l2_penalty(net: nn.Module, weight_decay: float, names: Sequence[str] = DEFAU
         return torch.zeros((), device=next(net.parameters()).device)
     # Python's sum (0 + t1 + t2 + ...) rather than a stacked reduction, whose order would change the last bits
     return cast(torch.Tensor, weight_decay * 0.5 * sum((params[n] ** 2).sum() for n in names))
+
+
+def recurrent_penalty(lstm: torch.nn.LSTM, coefficient: float) -> torch.Tensor:
+    """``coefficient · ½‖W_hh‖²`` over the LSTM's hidden-to-hidden weights (all four gates), a scalar.
+
+    The recurrent-weight L2 of grid-pattern-formation's regime (``weight_decay`` 1e-4 on ``RNN.weight_hh``), which
+    keeps the recurrent dynamics near the linear regime where centre-surround targets favour hexagons.
+    Its gradient is ``coefficient · W_hh``.
+    """
+    w = cast(torch.Tensor, lstm.weight_hh_l0)  # nn.Module.__getattr__ types parameters as Tensor | Module
+    return coefficient * 0.5 * (w * w).sum()
+
+
+def activity_penalty(activations: torch.Tensor, coefficient: float) -> torch.Tensor:
+    """``coefficient · mean(z²)`` over every element of ``activations`` (B, T, units), a scalar: an energy cost
+    on the linear layer's activity (mean over batch, time and units, so it does not grow with the layer's width).
+
+    Its gradient with respect to ``z`` is ``2 · coefficient · z / z.numel()``.
+    """
+    return coefficient * activations.float().pow(2).mean()
+

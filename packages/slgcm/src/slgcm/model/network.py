@@ -67,6 +67,9 @@ class GridCellNet(nn.Module):
     bottleneck_activation : {"none", "relu"}
         ``none``: the linear layer of Banino et al. and DeepMind. ``relu``: non-negative activations, the
         constraint under which Sorscher et al. (2023) derive hexagonal grids from centre-surround targets.
+    lstm_activation : {"none", "relu"}
+        ``relu``: the linear layer reads ``relu(h_t)`` instead of the LSTM output ``h_t`` (which lies in (−1, 1)),
+        so that, with ``bottleneck_activation="relu"`` too, the whole path to the scored units is non-negative.
     init : {"pytorch", "sonnet"}
         ``pytorch``: PyTorch's defaults (uniform). ``sonnet``: truncated normal with σ = 1/√(in + hidden) for the
         LSTM (Sonnet ``gated_rnn.py``) and σ = 1/√fan_in for every linear layer, zero biases (Sonnet ``Linear``).
@@ -74,14 +77,17 @@ class GridCellNet(nn.Module):
 
     def __init__(self, n_place: int, n_hd: int, input_size: int = 3, hidden_size: int = 128,
                  bottleneck_size: int = 256, dropout: float = 0.5, bottleneck_bias: bool = False,
-                 forget_bias: float = 1.0, init: str = "pytorch", bottleneck_activation: str = "none"):
+                 forget_bias: float = 1.0, init: str = "pytorch", bottleneck_activation: str = "none",
+                 lstm_activation: str = "none"):
         super().__init__()
         if init not in INIT_SCHEMES:
             raise ConfigError(f"expected model.net.init in {INIT_SCHEMES}, got {init!r}")
         if bottleneck_activation not in ("none", "relu"):
             raise ConfigError(f"expected model.net.bottleneck_activation in ('none', 'relu'), got "
                               f"{bottleneck_activation!r}")
-        self.bottleneck_activation = bottleneck_activation
+        if lstm_activation not in ("none", "relu"):
+            raise ConfigError(f"expected model.net.lstm_activation in ('none', 'relu'), got {lstm_activation!r}")
+        self.bottleneck_activation, self.lstm_activation = bottleneck_activation, lstm_activation
         if not 0.0 <= dropout < 1.0:
             raise ConfigError(f"expected 0 <= dropout < 1, got {dropout}")
         self.hidden_size, self.forget_bias = hidden_size, forget_bias
@@ -147,10 +153,33 @@ class GridCellNet(nn.Module):
         """
         h0, c0 = self.initial_state(pc0, hd0)
         lstm, _ = self.lstm(ego_vel, (h0.unsqueeze(0), c0.unsqueeze(0)))
-        bottleneck = self.bottleneck(lstm)
+        # lstm_activation="relu": the linear layer reads a non-negative LSTM output (``lstm`` stays the raw h_t)
+        bottleneck = self.bottleneck(torch.relu(lstm) if self.lstm_activation == "relu" else lstm)
         if self.bottleneck_activation == "relu":
             bottleneck = torch.relu(bottleneck)
         return Features(lstm, bottleneck, self.dropout(bottleneck))
+
+    @torch.no_grad()
+    def cell_states(self, ego_vel: torch.Tensor, pc0: torch.Tensor, hd0: torch.Tensor) -> torch.Tensor:
+        """The LSTM's cell state c_t after every step, (B, T, hidden_size) (arguments as :meth:`features`).
+
+        ``torch.nn.LSTM`` returns only the last cell state, so this unrolls the same weights one step at a time
+        (gates in PyTorch's order: input, forget, cell, output). For export, not training: about T times slower
+        than the fused LSTM, without gradients.
+        """
+        h, c = self.initial_state(pc0, hd0)
+        # nn.Module.__getattr__ types the LSTM's parameters as Tensor | Module
+        w_ih, w_hh, b_ih, b_hh = (cast(torch.Tensor, getattr(self.lstm, name)) for name in
+                                  ("weight_ih_l0", "weight_hh_l0", "bias_ih_l0", "bias_hh_l0"))
+        bias = b_ih + b_hh
+        x_proj = ego_vel @ w_ih.T + bias  # (B, T, 4H): the input's share of every gate, for all steps at once
+        out = []
+        for t in range(ego_vel.shape[1]):
+            i, f, g, o = (x_proj[:, t] + h @ w_hh.T).chunk(4, dim=-1)
+            c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+            h = torch.sigmoid(o) * torch.tanh(c)
+            out.append(c)
+        return torch.stack(out, dim=1)
 
     def readout(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Place-cell (..., N) and head-direction (..., M) logits of readout inputs z (..., bottleneck_size)."""

@@ -50,6 +50,9 @@ def export(
         "targets at the same positions, as many as the linear layer has units (docs/activations.md)")] = None,
     null_seed: Annotated[int, typer.Option("--null-seed", help="seed of the --target-null mixture weights")] = 0,
     verify: Annotated[bool, VERIFY] = True,
+    lstm_cell: Annotated[bool, typer.Option(
+        "--lstm-cell", help="also write lstm_cell (N, T, hidden), the LSTM's cell state after every step "
+                            "(score it with gridstats score --key lstm_cell); about T times slower to compute")] = False,
 ) -> None:
     """Write linear-layer and LSTM activations, true and decoded poses per step (docs/activations.md)."""
     from slgcm.outputs.export import export_activations
@@ -57,7 +60,7 @@ def export(
     try:
         path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
                                   max_trajectories=max_trajectories, target_null=target_null, null_seed=null_seed,
-                                  verify=verify)
+                                  verify=verify, lstm_cell=lstm_cell)
     except (SlgcmError, OSError) as exc:
         _fail("slgcm-export", exc, out)
     print(path)

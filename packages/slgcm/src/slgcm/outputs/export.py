@@ -28,7 +28,7 @@ EXPORT_FIELDS = ("traj_id", "init_pos", "init_hd", "ego_vel", "target_pos", "tar
 
 @torch.no_grad()
 def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, block: dict[str, np.ndarray],
-                decode_k: int = 3) -> dict[str, np.ndarray]:
+                decode_k: int = 3, *, lstm_cell: bool = False) -> dict[str, np.ndarray]:
     """Outputs of the network with dropout off for a block of n trajectories of T steps.
 
     Returns
@@ -36,7 +36,8 @@ def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, blo
     dict of str to numpy.ndarray
         ``activations`` (n, T, bottleneck) linear layer, ``lstm`` (n, T, hidden), ``positions`` (n, T, 2) m and
         ``headings`` (n, T) rad (true, after each step), ``decoded_positions`` (n, T, 2) m, ``decoded_headings``
-        (n, T) rad, ``init_positions`` (n, 2), ``init_headings`` (n,), ``traj_id`` (n,).
+        (n, T) rad, ``init_positions`` (n, 2), ``init_headings`` (n,), ``traj_id`` (n,); with ``lstm_cell``
+        also ``lstm_cell`` (n, T, hidden), the LSTM's cell state c_t (:meth:`GridCellNet.cell_states`).
     """
     was_training = net.training
     net.eval()
@@ -47,6 +48,7 @@ def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, blo
         out = net(t["ego_vel"], place.code(t["init_pos"]), hd.code(t["init_hd"]))
         dec_pos = place.decode(out.pc_logits, decode_k)
         dec_hd = hd.decode(softmax(out.hd_logits))
+        cell = net.cell_states(t["ego_vel"], place.code(t["init_pos"]), hd.code(t["init_hd"])) if lstm_cell else None
     finally:
         net.train(was_training)
     n = len(t["ego_vel"])
@@ -61,6 +63,8 @@ def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, blo
         "init_positions": t["init_pos"],
         "init_headings": t["init_hd"],
     }
+    if cell is not None:
+        arrays["lstm_cell"] = cell
     arrays = {k: v.float().cpu().numpy() for k, v in arrays.items()}
     arrays["traj_id"] = traj_id
     return arrays
@@ -94,9 +98,9 @@ def target_mixture(place: PlaceCells, positions: np.ndarray, weights: np.ndarray
     return (code @ torch.as_tensor(weights, device=code.device)).cpu().numpy()
 
 
-def export_shapes(net: GridCellNet, T: int) -> dict[str, tuple[int, ...]]:
-    """Per-trajectory shape of every array key of an export."""
-    return {
+def export_shapes(net: GridCellNet, T: int, *, lstm_cell: bool = False) -> dict[str, tuple[int, ...]]:
+    """Per-trajectory shape of every array key of an export (``lstm_cell`` adds the LSTM cell state's)."""
+    shapes = {
         "activations": (T, net.bottleneck.out_features),
         "lstm": (T, net.hidden_size),
         "positions": (T, 2),
@@ -107,6 +111,9 @@ def export_shapes(net: GridCellNet, T: int) -> dict[str, tuple[int, ...]]:
         "init_headings": (),
         "traj_id": (),
     }
+    if lstm_cell:
+        shapes["lstm_cell"] = (T, net.hidden_size)
+    return shapes
 
 
 def export_meta(place: PlaceCells, hd: HeadDirectionCells, extent, config: dict, seed, step: int, dt: float,
@@ -172,7 +179,8 @@ def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
 
 def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | Path, split: str = "eval",
                        batch_size: int = 500, max_trajectories: int | None = None,
-                       target_null: str | Path | None = None, null_seed: int = 0, verify: bool = True) -> Path:
+                       target_null: str | Path | None = None, null_seed: int = 0, verify: bool = True,
+                       lstm_cell: bool = False) -> Path:
     """Write the activations of a trained network over one split of a dataset.
 
     Parameters
@@ -196,6 +204,9 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
         Seed of the mixture weights.
     verify : bool
         Check each shard's sha256 against the manifest before reading it.
+    lstm_cell : bool
+        Also write ``lstm_cell`` (n, T, hidden): the LSTM's cell state c_t after every step, beside its hidden
+        state ``lstm``, so that gridstats can score it (``gridstats score --key lstm_cell``).
 
     Returns
     -------
@@ -220,7 +231,7 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
             raise ConfigError(f"expected a target-null file other than the export itself, got {target_null}")
         if not 0 <= int(null_seed) < 2**63:
             raise ConfigError(f"expected a null seed (--null-seed) in [0, 2^63), got {null_seed}")
-    shapes = export_shapes(loaded.net, manifest.T)
+    shapes = export_shapes(loaded.net, manifest.T, lstm_cell=lstm_cell)
     with contextlib.ExitStack() as stack:
         writer = stack.enter_context(open_writer(out, n, shapes, meta))
         null_writer, weights = None, None
@@ -231,7 +242,7 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
             weights = mixture_weights(loaded.place.n_cells, shapes["activations"][-1], null_seed)
         for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=n,
                                 velocity_field=velocity_field, verify=verify):
-            arrays = run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k)
+            arrays = run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k, lstm_cell=lstm_cell)
             writer.write(arrays)
             if null_writer is not None:
                 assert weights is not None  # drawn with the null writer

@@ -10,7 +10,13 @@ import torch
 
 from slgcm.errors import ConfigError, TrainingError
 from slgcm.model.cells import HeadDirectionCells, PlaceCells
-from slgcm.model.loss import DEFAULT_DECAYED, l2_penalty, readout_cross_entropy
+from slgcm.model.loss import (
+    DEFAULT_DECAYED,
+    activity_penalty,
+    l2_penalty,
+    readout_cross_entropy,
+    recurrent_penalty,
+)
 from slgcm.model.network import Features, GridCellNet, NetOutput
 from slgcm.model.softmax import softmax
 from slgcm.training.lightning_internals import logging_step_loop
@@ -99,9 +105,11 @@ class GridCellModule(L.LightningModule):
                  scheduler: Callable | None = None, weight_decay: float = 0.0,
                  decayed: Sequence[str] = DEFAULT_DECAYED, input_noise_std: Sequence[float] = (0.0, 0.0, 0.0),
                  decode_k: int = 3, scheduler_interval: str = "step", run_config: dict | None = None,
-                 pc_loss_weight: float = 1.0, hd_loss_weight: float = 1.0, hd_loss_start_step: int = 0):
+                 pc_loss_weight: float = 1.0, hd_loss_weight: float = 1.0, hd_loss_start_step: int = 0,
+                 recurrent_l2: float = 0.0, activity_l2: float = 0.0):
         super().__init__()
-        for name, w in (("pc_loss_weight", pc_loss_weight), ("hd_loss_weight", hd_loss_weight)):
+        for name, w in (("pc_loss_weight", pc_loss_weight), ("hd_loss_weight", hd_loss_weight),
+                        ("recurrent_l2", recurrent_l2), ("activity_l2", activity_l2)):
             if not (math.isfinite(float(w)) and float(w) >= 0):
                 raise ConfigError(f"expected model.{name} to be a finite number >= 0, got {w!r}")
         if isinstance(hd_loss_start_step, bool) or not isinstance(hd_loss_start_step, int) or hd_loss_start_step < 0:
@@ -109,6 +117,7 @@ class GridCellModule(L.LightningModule):
                               f"got {hd_loss_start_step!r}; give an integer such as model.hd_loss_start_step=20000")
         self.pc_loss_weight, self.hd_loss_weight = float(pc_loss_weight), float(hd_loss_weight)
         self.hd_loss_start_step = hd_loss_start_step
+        self.recurrent_l2, self.activity_l2 = float(recurrent_l2), float(activity_l2)
         self.net, self.place, self.hd = net, place, hd
         self.optimizer_fn, self.scheduler_fn, self.scheduler_interval = optimizer, scheduler, scheduler_interval
         self.weight_decay, self.decayed, self.decode_k = float(weight_decay), tuple(decayed), int(decode_k)
@@ -140,19 +149,33 @@ class GridCellModule(L.LightningModule):
         """Network outputs for a batch: :meth:`features`, then the readouts."""
         return self.net.outputs(self.features(batch))
 
-    def losses(self, batch: dict[str, torch.Tensor], readout_input: torch.Tensor) -> dict[str, torch.Tensor]:
+    def losses(self, batch: dict[str, torch.Tensor], readout_input: torch.Tensor,
+               bottleneck: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Place, head-direction and L2 terms (nats, mean over batch and time) and ``loss`` =
-        ``pc_loss_weight · loss_pc + w_hd · loss_hd + l2``, where ``w_hd`` is ``hd_loss_weight`` from step
-        ``hd_loss_start_step`` on and 0 before it (:meth:`hd_weight`).
+        ``pc_loss_weight · loss_pc + w_hd · loss_hd + l2 [+ recurrent_l2_term + activity_l2_term]``, where ``w_hd``
+        is ``hd_loss_weight`` from step ``hd_loss_start_step`` on and 0 before it (:meth:`hd_weight`).
 
         ``readout_input`` (B, T, bottleneck_size) is ``features(batch).readout_input``; the readouts are applied
-        inside the fused loss (:func:`~slgcm.model.loss.readout_cross_entropy`)."""
+        inside the fused loss (:func:`~slgcm.model.loss.readout_cross_entropy`). ``bottleneck`` (the same shape,
+        before dropout) is needed only when ``activity_l2`` > 0. The two optional terms
+        (:func:`~slgcm.model.loss.recurrent_penalty`, :func:`~slgcm.model.loss.activity_penalty`) are added, and
+        reported, only when their coefficient is > 0, so a run without them computes exactly what it did before."""
         loss_pc, loss_hd = readout_cross_entropy(
             readout_input, (self.net.pc_head, self.net.hd_head),
             (self.place.code(batch["target_pos"]), self.hd.code(batch["target_hd"])))
         l2 = l2_penalty(self.net, self.weight_decay, self.decayed)
         loss = self.pc_loss_weight * loss_pc + self.hd_weight() * loss_hd + l2
-        return {"loss": loss, "loss_pc": loss_pc, "loss_hd": loss_hd, "l2": l2}
+        terms = {"loss_pc": loss_pc, "loss_hd": loss_hd, "l2": l2}
+        if self.recurrent_l2 > 0:
+            terms["recurrent_l2"] = recurrent_penalty(self.net.lstm, self.recurrent_l2)
+            loss = loss + terms["recurrent_l2"]
+        if self.activity_l2 > 0:
+            if bottleneck is None:
+                raise ConfigError("expected the linear-layer activations for model.activity_l2 > 0, got none; "
+                                  "pass features(batch).bottleneck to losses()")
+            terms["activity_l2"] = activity_penalty(bottleneck, self.activity_l2)
+            loss = loss + terms["activity_l2"]
+        return {"loss": loss, **terms}
 
     def hd_weight(self) -> float:
         """The head-direction term's weight at the trainer's current step (step 0 without a trainer).
@@ -185,7 +208,8 @@ class GridCellModule(L.LightningModule):
             sync_logging_step(trainer)
 
     def training_step(self, batch, batch_idx):
-        terms = self.losses(batch, self.features(batch).readout_input)
+        f = self.features(batch)
+        terms = self.losses(batch, f.readout_input, f.bottleneck)
         trainer = self.attached_trainer
         step = trainer.global_step if trainer is not None else 0
         # log_every_n_steps is set on the Trainer by Lightning's logger connector (checked by check_trainer)
@@ -209,7 +233,7 @@ class GridCellModule(L.LightningModule):
 
     def validation_step(self, batch, batch_idx):
         f = self.features(batch)
-        terms = self.losses(batch, f.readout_input)
+        terms = self.losses(batch, f.readout_input, f.bottleneck)
         pos, hd = self.decode(self.net.outputs(f))
         pos_err = (pos - batch["target_pos"]).norm(dim=-1).mean() * 100.0
         hd_err = wrap_angle(hd - batch["target_hd"]).abs().mean() * (180.0 / math.pi)
