@@ -21,3 +21,10 @@ train_split: train
 eval_split: eval
 max_train_trajectories: null
 max_eval_trajectories: null
+# Train on one random window of K steps per trajectory and epoch (1 <= K <= T; the initial pose is the pose just
+# before the window); null: whole trajectories. Evaluation and export always use whole trajectories.
+window_steps: null
+# Network input per step: egocentric ([v, sin w dt, cos w dt], 3 inputs, the paper's), allocentric
+# ([v cos hd, v sin hd], 2) or egocentric+heading (the 3 plus [cos hd, sin hd], 5); hd = target_hd of the step.
+# model.net.input_size follows it.
+velocity_input: egocentric

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, IterableDataset, Sampler, get_worker_info
 
+from slgcm.data.inputs import check_velocity_input, check_window_steps, to_batch, window_starts
 from slgcm.data.manifest import TRAINING_FIELDS, Manifest, read_manifest
 from slgcm.data.shards import read_shard
 from slgcm.errors import ConfigError
@@ -30,13 +31,6 @@ from slgcm.errors import ConfigError
 __all__ = ["TrajectoryDataModule", "BatchIndexSampler", "ArrayBatches", "ShardStream"]
 
 _BYTES_PER_FLOAT = 4
-
-
-def _to_batch(arrays: dict[str, np.ndarray], velocity_field: str) -> dict[str, torch.Tensor]:
-    batch = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in arrays.items()}
-    if velocity_field != "ego_vel":
-        batch["ego_vel"] = batch.pop(velocity_field)
-    return batch
 
 
 class BatchIndexSampler(Sampler):
@@ -54,11 +48,16 @@ class BatchIndexSampler(Sampler):
         Drop the last incomplete batch (training); keep it for evaluation.
     rank, world_size : int
         Every rank gets the same number of batches from its own part of the permutation, as DDP requires.
+    window_steps, T : int or None
+        With both given, yield ``(indices, starts)`` instead: the first step of each trajectory's K-step window,
+        uniform on 0..T-K and a function of ``(seed, epoch)`` and the trajectory index only (one draw per epoch for
+        the whole split), so a resumed pass gets the windows of the uninterrupted one.
     """
 
-    def __init__(self, n, batch_size, *, shuffle, seed, drop_last, rank=0, world_size=1):
+    def __init__(self, n, batch_size, *, shuffle, seed, drop_last, rank=0, world_size=1, window_steps=None, T=None):
         self.n, self.batch_size, self.shuffle, self.seed = n, batch_size, shuffle, seed
         self.drop_last, self.rank, self.world_size = drop_last, rank, world_size
+        self.window_steps, self.T = window_steps, T
         self.epoch = 0
         #: batches of the current epoch to leave out once (set by a resumed loader; reset after one pass)
         self.skip = 0
@@ -76,14 +75,23 @@ class BatchIndexSampler(Sampler):
         part = order[self.rank * per_rank : (self.rank + 1) * per_rank]
         return part
 
-    def __iter__(self) -> Iterator[np.ndarray]:
+    def __iter__(self) -> Iterator[np.ndarray | tuple[np.ndarray, np.ndarray]]:
         # Eager: the epoch and skip are read now, not at the first next(), so a later set_epoch (Lightning calls
         # it after the first iter() of a fit) cannot change a pass that has already begun.
         idx = self._rank_indices()
         stop = len(idx) - len(idx) % self.batch_size if self.drop_last else len(idx)
         skip, self.skip = self.skip, 0
-        return iter([idx[start : start + self.batch_size]
-                     for start in range(skip * self.batch_size, stop, self.batch_size)])
+        batches: list[Any] = [idx[start : start + self.batch_size]
+                   for start in range(skip * self.batch_size, stop, self.batch_size)]
+        if self.window_steps is None or self.T is None:
+            return iter(batches)
+        starts = self.window_starts()
+        return iter([(b, starts[b]) for b in batches])
+
+    def window_starts(self) -> np.ndarray:
+        """(n,) int64: this epoch's window start of every trajectory of the split (windows only)."""
+        assert self.window_steps is not None and self.T is not None
+        return window_starts(np.random.default_rng([self.seed, self.epoch, 3]), self.n, self.T, self.window_steps)
 
     def __len__(self) -> int:
         n = len(self._rank_indices())
@@ -91,17 +99,23 @@ class BatchIndexSampler(Sampler):
 
 
 class ArrayBatches(Dataset):
-    """In-memory split; ``dataset[index_array]`` returns a whole batch (no per-item collation)."""
+    """In-memory split; ``dataset[index_array]`` returns a whole batch (no per-item collation), and
+    ``dataset[(index_array, starts)]`` the windows of ``window_steps`` steps starting there."""
 
-    def __init__(self, arrays: dict[str, np.ndarray], velocity_field: str = "ego_vel"):
+    def __init__(self, arrays: dict[str, np.ndarray], velocity_field: str = "ego_vel",
+                 velocity_input: str = "egocentric", window_steps: int | None = None):
         self.arrays = arrays
-        self.velocity_field = velocity_field
+        self.velocity_field, self.velocity_input, self.window_steps = velocity_field, velocity_input, window_steps
 
     def __len__(self) -> int:
         return len(next(iter(self.arrays.values())))
 
     def __getitem__(self, idx) -> dict[str, torch.Tensor]:
-        return _to_batch({k: v[idx] for k, v in self.arrays.items()}, self.velocity_field)
+        starts = None
+        if isinstance(idx, tuple):
+            idx, starts = idx
+        return to_batch({k: v[idx] for k, v in self.arrays.items()}, self.velocity_field, self.velocity_input,
+                         starts, self.window_steps)
 
 
 class ShardStream(IterableDataset):
@@ -110,15 +124,19 @@ class ShardStream(IterableDataset):
     The shard order is a permutation seeded by ``(seed, epoch)``; shards are split first between DDP ranks
     (truncated to a multiple of the world size so every rank runs the same number of steps), then between
     workers. Each worker reads ``shuffle_shards`` shards at a time, permutes their trajectories and yields batches.
+    With ``window_steps`` K, each batch is one K-step window per trajectory, the starts drawn from a generator of
+    its own seeded by ``(seed, epoch, 3, rank, worker)`` (the permutation's draws are unchanged).
     """
 
     def __init__(self, manifest: Manifest, split: str, fields, batch_size: int, *, shuffle: bool, seed: int,
                  drop_last: bool, shuffle_shards: int = 2, velocity_field: str = "ego_vel",
-                 rank: int = 0, world_size: int = 1, verify: bool = True):
+                 rank: int = 0, world_size: int = 1, verify: bool = True, velocity_input: str = "egocentric",
+                 window_steps: int | None = None):
         self.manifest, self.split, self.fields, self.verify = manifest, split, tuple(fields), verify
         self.batch_size, self.shuffle, self.seed, self.drop_last = batch_size, shuffle, seed, drop_last
         self.shuffle_shards, self.velocity_field = max(1, shuffle_shards), velocity_field
         self.rank, self.world_size = rank, world_size
+        self.velocity_input, self.window_steps = velocity_input, window_steps
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -146,6 +164,14 @@ class ShardStream(IterableDataset):
         worker, n_workers = (0, 1) if info is None else (info.id, info.num_workers)
         shards = self._my_shards(worker, n_workers)
         rng = np.random.default_rng([self.seed, self.epoch, 2, self.rank, worker])
+        wrng = np.random.default_rng([self.seed, self.epoch, 3, self.rank, worker])
+        K, T = self.window_steps, self.manifest.T
+
+        def batch(arrays: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+            n = len(arrays[self.fields[0]])
+            starts = None if K is None else window_starts(wrng, n, T, K)
+            return to_batch(arrays, self.velocity_field, self.velocity_input, starts, K)
+
         carry: dict[str, np.ndarray] | None = None
         for start in range(0, len(shards), self.shuffle_shards):
             parts = [read_shard(self.manifest, s, self.fields, verify=self.verify)
@@ -158,11 +184,11 @@ class ShardStream(IterableDataset):
             full = n - n % self.batch_size
             for b in range(0, full, self.batch_size):
                 sel = order[b : b + self.batch_size]
-                yield _to_batch({k: v[sel] for k, v in buf.items()}, self.velocity_field)
+                yield batch({k: v[sel] for k, v in buf.items()})
             rest = order[full:]
             carry = {k: v[rest] for k, v in buf.items()} if len(rest) else None
         if carry is not None and not self.drop_last:
-            yield _to_batch(carry, self.velocity_field)
+            yield batch(carry)
 
 
 class _EpochLoader(DataLoader):
@@ -253,13 +279,20 @@ class TrajectoryDataModule(L.LightningDataModule):
         Split names.
     max_train_trajectories, max_eval_trajectories : int or None
         Use only the first n trajectories (in file order) of a split; memory mode only.
+    window_steps : int or None
+        Train on one random window of K steps per trajectory and epoch instead of whole trajectories (None, the
+        default); 1 <= K <= T. The initial pose is the pose just before the window (:mod:`slgcm.data.inputs`);
+        the starts are uniform on 0..T-K and reproducible from ``seed`` and the epoch. Evaluation is unchanged.
+    velocity_input : {"egocentric", "allocentric", "egocentric+heading"}
+        What the network reads each step (3, 2 or 5 values; :mod:`slgcm.data.inputs`), in training and evaluation.
     """
 
     def __init__(self, root: str, batch_size: int = 10, eval_batch_size: int = 500, mode: str = "auto",
                  memory_limit_mb: float = 1024.0, num_workers: int = 0, shuffle_shards: int = 2,
                  velocity_field: str = "ego_vel", verify: bool = True, seed: int = 0,
                  train_split: str = "train", eval_split: str = "eval",
-                 max_train_trajectories: int | None = None, max_eval_trajectories: int | None = None):
+                 max_train_trajectories: int | None = None, max_eval_trajectories: int | None = None,
+                 window_steps: int | None = None, velocity_input: str = "egocentric"):
         super().__init__()
         if mode not in ("auto", "memory", "stream"):
             raise ConfigError(f"expected data.mode in auto/memory/stream, got {mode!r}")
@@ -272,7 +305,9 @@ class TrajectoryDataModule(L.LightningDataModule):
         self.velocity_field, self.verify, self.seed = velocity_field, verify, int(seed)
         self.train_split, self.eval_split = train_split, eval_split
         self.max_trajectories = {train_split: max_train_trajectories, eval_split: max_eval_trajectories}
+        self.velocity_input = check_velocity_input(velocity_input)
         self.manifest = read_manifest(root)
+        self.window_steps = check_window_steps(window_steps, self.manifest.T)
         self.fields = tuple(velocity_field if f == "ego_vel" else f for f in TRAINING_FIELDS)
         self._arrays: dict[str, dict[str, np.ndarray]] = {}
 
@@ -338,12 +373,14 @@ class TrajectoryDataModule(L.LightningDataModule):
                     f"expected at least batch_size x world_size = {batch_size * world} training trajectories, "
                     f"got {n}; lower data.batch_size or use a larger dataset"
                 )
+            window = self.window_steps if train else None
             sampler = BatchIndexSampler(n, batch_size, shuffle=train, seed=self.seed, drop_last=train,
-                                        rank=rank, world_size=world)
+                                        rank=rank, world_size=world, window_steps=window, T=self.manifest.T)
+            batches = ArrayBatches(arrays, self.velocity_field, self.velocity_input, window)
             if not train:
-                return DataLoader(ArrayBatches(arrays, self.velocity_field), sampler=sampler, batch_size=None,
+                return DataLoader(batches, sampler=sampler, batch_size=None,
                                   persistent_workers=self.num_workers > 0, **common)
-            return _EpochLoader(ArrayBatches(arrays, self.velocity_field), sampler=sampler, batch_size=None,
+            return _EpochLoader(batches, sampler=sampler, batch_size=None,
                                 persistent_workers=self.num_workers > 0, epoch_fn=self._epoch,
                                 batches_fn=self._batches_done, n_batches_fn=lambda epoch: len(sampler), constant=True,
                                 **common)
@@ -351,7 +388,8 @@ class TrajectoryDataModule(L.LightningDataModule):
             warnings.warn("max_*_trajectories is ignored in stream mode", stacklevel=2)
         stream = ShardStream(self.manifest, split, self.fields, batch_size, shuffle=train, seed=self.seed,
                              drop_last=train, shuffle_shards=self.shuffle_shards,
-                             velocity_field=self.velocity_field, rank=rank, world_size=world, verify=self.verify)
+                             velocity_field=self.velocity_field, rank=rank, world_size=world, verify=self.verify,
+                             velocity_input=self.velocity_input, window_steps=self.window_steps if train else None)
         # Workers must not persist: each epoch they need a fresh copy of the dataset carrying the new epoch.
         return _EpochLoader(stream, batch_size=None, epoch_fn=self._epoch,
                             batches_fn=self._batches_done if train else None,

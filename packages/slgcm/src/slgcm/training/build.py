@@ -15,11 +15,12 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from slgcm.errors import CheckpointError
+from slgcm.data.inputs import input_size
+from slgcm.errors import CheckpointError, ConfigError
 from slgcm.model.cells import HeadDirectionCells, PlaceCells
 from slgcm.model.network import GridCellNet
 
-__all__ = ["build_parts", "build_module", "load_checkpoint", "Loaded", "MOVED_TARGETS", "current_targets"]
+__all__ = ["velocity_input", "build_parts", "build_module", "load_checkpoint", "Loaded", "MOVED_TARGETS", "current_targets"]
 
 
 #: Where the classes named by the ``_target_`` of a stored config lived before slgcm's modules moved into
@@ -51,13 +52,26 @@ def _cfg(cfg) -> DictConfig:
     return cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
 
 
+def velocity_input(cfg) -> str:
+    """``data.velocity_input`` of a run config; ``egocentric`` where it has none (checkpoints from before the key)."""
+    data = _cfg(cfg).get("data") or {}
+    return str(data.get("velocity_input") or "egocentric")
+
+
 def build_parts(cfg, extent) -> tuple[PlaceCells, HeadDirectionCells, GridCellNet]:
-    """Place cells over ``extent`` ((2, 2) metres), head-direction cells and the network sized to them."""
+    """Place cells over ``extent`` ((2, 2) metres), head-direction cells and the network sized to them.
+
+    The network's ``input_size`` is that of ``data.velocity_input`` (3, 2 or 5; :mod:`slgcm.data.inputs`),
+    whatever ``model.net.input_size`` says, and the mode is kept on the network as ``net.velocity_input`` so that
+    :func:`slgcm.outputs.export.run_network` feeds it the same input.
+    """
     cfg = _cfg(cfg)
     extent = np.asarray(extent, dtype=np.float64).tolist()
     place = instantiate(cfg.cells.place, extent=extent)
     hd = instantiate(cfg.cells.head_direction)
-    net = instantiate(cfg.model.net, n_place=place.n_cells, n_hd=hd.n_cells)
+    mode = velocity_input(cfg)
+    net = instantiate(cfg.model.net, n_place=place.n_cells, n_hd=hd.n_cells, input_size=input_size(mode))
+    setattr(net, "velocity_input", mode)  # noqa: B010 - a str attribute, which nn.Module's __setattr__ types exclude
     return place, hd, net
 
 
@@ -68,6 +82,10 @@ def build_module(cfg, extent, run_config: dict | None = None):
     optimizer = instantiate(cfg.optim)
     scheduler = instantiate(cfg.scheduler) if cfg.get("scheduler") else None
     module_cfg = OmegaConf.masked_copy(cfg.model, [k for k in cfg.model if k != "net"])
+    noise = list(module_cfg.get("input_noise_std") or [])
+    if any(float(x) != 0.0 for x in noise) and len(noise) != net.lstm.input_size:
+        raise ConfigError(f"expected model.input_noise_std to have {net.lstm.input_size} values for "
+                          f"data.velocity_input={velocity_input(cfg)}, got {noise}; give one std per input")
     module = instantiate(module_cfg, net=net, place=place, hd=hd, optimizer=optimizer, scheduler=scheduler,
                          _convert_="all")
     # Assigned after instantiate, which would otherwise build every _target_ inside the stored config.

@@ -140,6 +140,7 @@ def train(cfg: DictConfig) -> float | None:
     import torch
     from hydra.utils import instantiate
 
+    from slgcm.data.inputs import input_size
     from slgcm.training.build import build_module
     from slgcm.training.callbacks import SyncLoggingStep
     from slgcm.training.checkpointing import AtomicCheckpointIO, StopOnSigterm
@@ -168,6 +169,8 @@ def train(cfg: DictConfig) -> float | None:
     # Provenance of the data, so that export and eval know the trained sequence length and arena.
     run_config["dataset"] = {"root": str(m.root), "name": m.raw.get("name"), "T": m.T, "dt": m.dt,
                              "dataset_version": m.raw.get("dataset_version"), "extent": m.extent.tolist()}
+    # the network's input size follows data.velocity_input (training/build.py); the stored config says what was built
+    run_config["model"]["net"]["input_size"] = input_size(datamodule.velocity_input)
     module = build_module(cfg, datamodule.extent, run_config=run_config)
     _check_optimiser(module)
     callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
