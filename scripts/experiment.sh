@@ -26,7 +26,14 @@ if [[ ! -f "$data/manifest.json" ]]; then
 fi
 
 say() { printf '\n== %s\n' "$*"; }
-run() { printf '$ %s\n' "$*"; "$@"; }
+# each stage's wall time, printed together at the end (the demo's budget is per stage: docs/results.md, the demo)
+times=()
+run() {
+  printf '$ %s\n' "$*"
+  local start=$SECONDS
+  "$@"
+  times+=("$(basename "$1") $((SECONDS - start)) s")
+}
 newer() { [[ -e "$1" && ( ! -e "$2" || "$1" -nt "$2" ) ]]; }  # $1 exists and is newer than $2 (or $2 is missing)
 
 ckpt=$run/checkpoints/last.ckpt
@@ -70,5 +77,9 @@ if newer "$run/acts.h5" "$run/report/report.html"; then
 else
   say "score and report: up to date"
   cat "$run/report/headline.txt" 2>/dev/null || true
+  echo "report: $run/report/report.html"
+fi
+if [[ ${#times[@]} -gt 0 ]]; then
+  printf '\n== wall time per stage: %s\n' "$(IFS=,; echo "${times[*]}" | sed 's/,/, /g')"
   echo "report: $run/report/report.html"
 fi

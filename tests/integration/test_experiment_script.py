@@ -44,6 +44,13 @@ def test_every_stage_writes_its_output(done):
               "snapshots/step_00000000.npz"):
         assert (run / f).is_file(), f
     out = done["first"].stdout
+    # the wall time of each stage that ran, in whole seconds, then the report's path last
+    import re
+
+    line = next(ln for ln in out.splitlines() if ln.startswith("== wall time per stage: "))
+    timed = re.findall(r"([\w-]+) (\d+) s", line)
+    assert [name for name, _ in timed] == ["slgcm-train", "slgcm-export", "slgcm-eval", "gridstats"]
+    assert all(0 <= int(sec) < 600 for _, sec in timed)
     # each stage is printed as the package CLI call a user could run by hand
     for tool in ("slgcm-train", "slgcm-export", "slgcm-eval", "gridstats report"):
         assert f"{tool} " in out
