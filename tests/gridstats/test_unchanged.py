@@ -5,7 +5,9 @@ positions and activations) goes through the Python API (``score``, ``shuffle_thr
 ``ratemaps``) and through the ``gridstats`` command (``score`` to Parquet and CSV, ``report``, ``--help`` of
 every command, and the one-line errors with their exit statuses). Everything is compared with what
 ``tests/gridstats/golden/`` holds, bit for bit (same host: float sums are not reordered by a refactor that
-keeps the arithmetic). Metadata may gain keys, nothing else may change.
+keeps the arithmetic). Metadata may gain keys, nothing else may change, except for the additions listed in
+``ADDED_COLUMNS`` (new columns of every score table, issue 15): they are checked to be there, then taken out,
+and what is left is compared with the recording bit for bit (the CSV's hash is of the file without them).
 
 Record again (only for a deliberate change of behaviour, said in the commit)::
 
@@ -32,6 +34,8 @@ GOLDEN = Path(__file__).parent / "golden"
 EXT = ((-1.0, 1.0), (-1.0, 1.0))
 T = 24_000
 NULL_UNITS = 48
+# Columns added to every score table after the recording (issue 15, item 4: hexagonality beside gridness).
+ADDED_COLUMNS = ("hex_p2", "hex_p4", "hex_p6", "hex_share")
 
 
 # ---------------------------------------------------------------------------------------------- the data
@@ -294,7 +298,7 @@ def observe_cli(d: Path):
         _table(f"cli/{name}", t, arrays, doc)
         doc[f"cli/{name}/metadata"] = json.loads(norm(json.dumps(doc[f"cli/{name}/metadata"])))
     csv = (d / "s.csv").read_bytes()
-    doc["cli/s.csv/sha256"] = hashlib.sha256(csv).hexdigest()
+    doc["cli/s.csv/sha256"] = hashlib.sha256(_csv_without_added(csv)).hexdigest()
     doc["cli/s.csv/columns"] = pacsv.read_csv(d / "s.csv").column_names
     run("report", "report", d / "acts.npz", "--out", d / "rep", "--null", d / "null.npz", "--shuffles", 4,
         "--top", 4, "--figure", d / "fig.png")  # fmt: skip
@@ -358,6 +362,30 @@ def observe(tmp: Path):
 
 
 # ------------------------------------------------------------------------------------------ comparison
+def _csv_without_added(csv: bytes) -> bytes:
+    """The CSV without the ADDED_COLUMNS (no field holds a comma: numbers, and class names in quotes)."""
+    lines = csv.split(b"\n")
+    header = [f.strip(b'"').decode() for f in lines[0].split(b",")]
+    assert all(c in header for c in ADDED_COLUMNS), header
+    keep = [i for i, c in enumerate(header) if c not in ADDED_COLUMNS]
+    return b"\n".join(b",".join(line.split(b",")[i] for i in keep) if line else line for line in lines)
+
+
+def _take_out_additions(arrays, doc, problems):
+    """Check that every table has the ADDED_COLUMNS, then remove them (in place) for the comparison."""
+    for k in [k for k in doc if k.endswith("/columns")]:
+        cols = doc[k]
+        missing = [c for c in ADDED_COLUMNS if c not in cols]
+        if missing:
+            problems.append(f"{k}: added columns {missing} are not there")
+        doc[k] = [c for c in cols if c not in ADDED_COLUMNS]
+        prefix = k[: -len("/columns")]
+        if not prefix.endswith(".csv"):
+            for c in ADDED_COLUMNS:
+                if arrays.pop(f"{prefix}/{c}", None) is None:
+                    problems.append(f"{prefix}: no array for the added column {c}")
+
+
 def _same(golden, new, where, problems, *, superset):
     """golden == new, NaN equal to NaN; with ``superset``, dicts in ``new`` may hold more keys."""
     if isinstance(golden, dict) and isinstance(new, dict):
@@ -389,6 +417,7 @@ def record():
 
     with tempfile.TemporaryDirectory() as tmp:
         arrays, doc = observe(Path(tmp))
+    _take_out_additions(arrays, doc, [])
     GOLDEN.mkdir(exist_ok=True)
     np.savez_compressed(GOLDEN / "arrays.npz", **arrays)
     (GOLDEN / "values.json").write_text(json.dumps(_jsonify(doc), indent=1, sort_keys=True) + "\n")
@@ -399,6 +428,7 @@ def record():
 def test_scores_tables_files_and_messages_are_unchanged(tmp_path):
     arrays, doc = observe(tmp_path)
     problems: list[str] = []
+    _take_out_additions(arrays, doc, problems)
     with np.load(GOLDEN / "arrays.npz", allow_pickle=False) as g:
         golden_arrays = {k: g[k] for k in g.files}
     if sorted(golden_arrays) != sorted(arrays):

@@ -11,6 +11,7 @@ from .autocorr import autocorrelograms
 from .fields import border_scores, field_labels, spatial_coherence
 from .gridness import grid_scores, ring_correlations
 from .headdirection import hd_scores
+from .hexagonality import hexagonality
 from .information import spatial_information
 from .peaks import sac_peaks
 from .ratemaps import ratemaps, smooth_maps
@@ -32,6 +33,7 @@ __all__ = [
     "field_labels",
     "grid_scores",
     "hd_scores",
+    "hexagonality",
     "merge_null_thresholds",
     "null_thresholds",
     "ratemaps",

@@ -24,6 +24,7 @@ from ._binning import bin_size
 from ._rotation import prefilter, rotation_operator
 from ._validation import FloatArray, GridstatsInputError, check_maps, warn
 from .autocorr import batch_size, sac_batch
+from .hexagonality import HEX_ORDERS, ring_power
 from .peaks import PEAK_NAMES, peaks_batch
 
 __all__ = ["grid_scores", "ring_correlations", "ANGLES"]
@@ -178,6 +179,7 @@ def grid_scores(
     inner_radius: float = 0.2,
     outer_radii: Sequence[float] | None = None,
     workers: int | None = None,
+    with_hexagonality: bool = False,
 ) -> dict[str, FloatArray]:
     """60 and 90 degree gridness, best annuli, grid spacing and orientation of each map.
 
@@ -204,6 +206,9 @@ def grid_scores(
         Annuli, in units of n (see :func:`ring_correlations`).
     workers : int, optional, keyword-only
         Threads sharing the batches of maps. Default: one per CPU core.
+    with_hexagonality : bool, keyword-only
+        Also return ``hex_p2``, ``hex_p4``, ``hex_p6`` and ``hex_share`` (:func:`gridstats.hexagonality`) on
+        the ring from ``inner_radius`` to each unit's ``mask_60``, from the same SACs. Default False.
 
     Returns
     -------
@@ -247,7 +252,8 @@ def grid_scores(
              "bin units and are distorted; spacing and orientation are in metres; use bins that match the "
              "arena's aspect for gridness")  # fmt: skip
     names = ("score_60", "score_90", "mask_60", "mask_90") + PEAK_NAMES
-    res = {k: np.empty(flat.shape[0]) for k in names}
+    hex_names = tuple(f"hex_p{m}" for m in HEX_ORDERS) + ("hex_share",) if with_hexagonality else ()
+    res = {k: np.empty(flat.shape[0]) for k in names + hex_names}
     step = batch_size(M)
 
     def run(start: int) -> int:
@@ -266,6 +272,13 @@ def grid_scores(
         peaks = peaks_batch(sb, bw, bh, 2.0, 0.0, 0.25)
         for key, p in zip(names[4:], peaks, strict=True):
             res[key][sl] = p
+        if hex_names:
+            frac = ring_power(sb, n, inner_radius, res["mask_60"][sl])  # NaN mask (dead units): NaN
+            p2, p4, p6 = (frac[:, m - 1] for m in HEX_ORDERS)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                share = p6 / (p2 + p4 + p6)
+            for key, v in zip(hex_names, (p2, p4, p6, share), strict=True):
+                res[key][sl] = v
         return int(dead.sum())
 
     starts = range(0, flat.shape[0], step)

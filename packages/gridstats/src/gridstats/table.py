@@ -225,7 +225,10 @@ def score(
     -------
     table : pyarrow.Table
         One row per unit: ``unit``, ``score_60``, ``score_90``, ``mask_60``, ``mask_90``, ``spacing``
-        (metres), ``spacing_bins``, ``orientation`` (degrees), ``n_peaks``, ``n_fields``, ``coherence``,
+        (metres), ``spacing_bins``, ``orientation`` (degrees), ``n_peaks``, ``peak_gap``, ``peak_min``,
+        ``hex_p2``, ``hex_p4``, ``hex_p6`` and ``hex_share`` (the SAC ring's angular Fourier power at orders
+        2, 4, 6 as fractions of its angular variance, and ``p6 / (p2 + p4 + p6)``, on the ring of the
+        unit's ``mask_60``; see :func:`gridstats.hexagonality`), ``n_fields``, ``coherence``,
         ``border``, ``border_cm``, ``border_dm``, ``spatial_info`` (bits per unit activation),
         ``mean_activation``, ``mvl``, ``preferred_direction`` (degrees), ``rayleigh_p``, the
         classification columns of :func:`classify`, and, when shuffles are given, ``*_p95``/``*_p99``
@@ -258,13 +261,14 @@ def score(
     maps, occupancy = maps_from_sums(sums, counts, (ny, nx), sigma=s.sigma, min_occupancy=s.min_occupancy, act=act)
     U = maps.shape[0]
     if ny == nx:
-        g = grid_scores(maps, extent=ext, nan_mode=s.nan_mode, min_max=s.min_max)
+        g = grid_scores(maps, extent=ext, nan_mode=s.nan_mode, min_max=s.min_max, with_hexagonality=True)
     else:
         # Gridness needs square maps (the annuli are discs of the SAC): NaN rather than an error, so the
         # other scores of a rectangular binning are still reported.
         warn(f"rate maps of {ny} x {nx} bins are not square: gridness, spacing and orientation are NaN")
         g = {k: np.full(U, np.nan) for k in ("score_60", "score_90", "mask_60", "mask_90", "spacing",
-                                             "spacing_bins", "orientation", "peak_gap", "peak_min")}  # fmt: skip
+                                             "spacing_bins", "orientation", "peak_gap", "peak_min",
+                                             "hex_p2", "hex_p4", "hex_p6", "hex_share")}  # fmt: skip
         g["n_peaks"] = np.zeros(U)
     cols: dict[str, NDArray[Any]] = {"unit": np.arange(U, dtype=np.int64)}
     cols.update(g)
