@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from slgcm.data.inputs import apply_velocity_input
 from slgcm.data.manifest import Manifest, read_manifest
 from slgcm.data.shards import iter_shard_blocks
 from slgcm.errors import ConfigError
@@ -38,7 +39,12 @@ def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, blo
         ``headings`` (n, T) rad (true, after each step), ``decoded_positions`` (n, T, 2) m, ``decoded_headings``
         (n, T) rad, ``init_positions`` (n, 2), ``init_headings`` (n,), ``traj_id`` (n,); with ``lstm_cell``
         also ``lstm_cell`` (n, T, hidden), the LSTM's cell state c_t (:meth:`GridCellNet.cell_states`).
+
+    The block's ``ego_vel`` (n, T, 3) is first turned into the input the network was trained on, its
+    ``velocity_input`` (set from the run config's ``data.velocity_input`` by :func:`slgcm.training.build.build_parts`;
+    ``egocentric``, the block as it is, for networks built without it): :func:`slgcm.data.inputs.velocity_inputs`.
     """
+    block = apply_velocity_input(block, getattr(net, "velocity_input", "egocentric"))
     was_training = net.training
     net.eval()
     try:
