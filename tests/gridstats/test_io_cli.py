@@ -134,11 +134,11 @@ def test_cli_plot_and_report_write_figures(tmp_path, arrays):
     r = CliRunner().invoke(app, ["report", str(tmp_path / "a.npz"), "--out", str(tmp_path / "rep"), "--top", "4"])
     assert r.exit_code == 0, r.output
     rep = tmp_path / "rep"
-    for name in ("grid_ratemaps", "grid_sacs", "border_ratemaps", "hd_polar", "spacing_histogram"):
+    for name in ("grid_ratemaps", "grid_sacs", "border_ratemaps", "hd_polar", "spacing_histogram", "hex_share_histogram"):
         assert (rep / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
         assert (rep / f"{name}.pdf").read_bytes()[:4] == b"%PDF"
     page = (rep / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 5 and "grid: 4" in page
+    assert page.count("data:image/png;base64,") == 6 and "grid: 4" in page  # hex_share_histogram is the 6th
     r = CliRunner().invoke(app, ["plot", str(tmp_path / "a.npz"), "--out", str(tmp_path / "figs"), "--top", "2"])
     assert r.exit_code == 0 and (tmp_path / "figs" / "grid_sacs.pdf").exists()
 

@@ -83,7 +83,7 @@ def test_report_prints_and_writes_the_headline(acts, tmp_path):
     assert (tmp_path / "rep" / "headline.txt").read_text().strip() in r.output
     assert r.output.rstrip().endswith(f"report: {tmp_path / 'rep' / 'report.html'}")
     page = (tmp_path / "rep" / "report.html").read_text()
-    assert "<h2>Headline</h2>" in page and "<h2>curves</h2>" in page and page.count("data:image/png;base64,") == 6
+    assert "<h2>Headline</h2>" in page and "<h2>curves</h2>" in page and page.count("data:image/png;base64,") == 7
 
 
 def _png():

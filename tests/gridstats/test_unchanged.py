@@ -16,6 +16,7 @@ Record again (only for a deliberate change of behaviour, said in the commit)::
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import hashlib
 import io
@@ -36,6 +37,11 @@ T = 24_000
 NULL_UNITS = 48
 # Columns added to every score table after the recording (issue 15, item 4: hexagonality beside gridness).
 ADDED_COLUMNS = ("hex_p2", "hex_p4", "hex_p6", "hex_share")
+# Added to the command after the recording (issue 15): the figure of hex_share, the hex_share column of the
+# report's table, the --key option (in every command's --help) and source.key in the metadata.
+ADDED_FIGURE = "hex_share_histogram"
+ADDED_REPORT_COLUMN = "hex_share"
+ADDED_OPTION = "--key"
 
 
 # ---------------------------------------------------------------------------------------------- the data
@@ -284,6 +290,11 @@ def observe_cli(d: Path):
 
     def run(name, *args):
         code, out, err = _run_main([str(a) for a in args], env)
+        if name in ("help score", "help plot", "help report"):
+            out = _help_without_added_option(out)
+        if name == "plot":
+            assert f"/{ADDED_FIGURE}.png" in out
+            out = "".join(line for line in out.splitlines(keepends=True) if f"/{ADDED_FIGURE}." not in line)
         doc[f"cli/{name}"] = {"exit": code, "stdout": norm(out), "stderr": norm(err)}
 
     for cmd in ([], ["score"], ["plot"], ["report"]):
@@ -303,24 +314,25 @@ def observe_cli(d: Path):
     run("report", "report", d / "acts.npz", "--out", d / "rep", "--null", d / "null.npz", "--shuffles", 4,
         "--top", 4, "--figure", d / "fig.png")  # fmt: skip
     rep = d / "rep"
-    doc["cli/report/files"] = sorted(p.name for p in rep.iterdir())
+    doc["cli/report/files"] = _without_added_figure(sorted(p.name for p in rep.iterdir()))
     doc["cli/report/summary.json"] = json.loads((rep / "summary.json").read_text())
     doc["cli/report/headline.txt"] = (rep / "headline.txt").read_text()
-    doc["cli/report/png_sha256"] = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(rep.glob("*.png"))}
-    page = (rep / "report.html").read_text()
+    doc["cli/report/png_sha256"] = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(rep.glob("*.png"))
+                                    if p.stem != ADDED_FIGURE}  # fmt: skip
+    added_png = "data:image/png;base64," + base64.b64encode((rep / f"{ADDED_FIGURE}.png").read_bytes()).decode()
+    page = _report_without_additions((rep / "report.html").read_text(), added_png)
     # The page's JSON block holds the host's version numbers: keep all but their values.
     page = re.sub(r'("(?:gridstats|numpy|scipy|pyarrow)": )"[^"]*"', r'\1"<version>"', norm(page))
     doc["cli/report/report.html"] = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "<png>", page)
     doc["cli/report/report.html/png_sha256"] = [hashlib.sha256(m.encode()).hexdigest()
-                                                for m in re.findall(r"data:image/png;base64,[A-Za-z0-9+/=]+",
-                                                                    (rep / "report.html").read_text())]  # fmt: skip
+                                                for m in re.findall(r"data:image/png;base64,[A-Za-z0-9+/=]+", page)]  # fmt: skip
     t = pq.read_table(rep / "scores.parquet")
     _table("cli/report/scores.parquet", t, arrays, doc)
     doc["cli/report/scores.parquet/metadata"] = json.loads(norm(json.dumps(doc["cli/report/scores.parquet/metadata"])))
     run("plot", "plot", d / "plain.npy", "--out", d / "figs", "--top", 1, "--bins", 16, "--sigma", 0.5)
-    doc["cli/plot/files"] = sorted(p.name for p in (d / "figs").iterdir())
+    doc["cli/plot/files"] = _without_added_figure(sorted(p.name for p in (d / "figs").iterdir()))
     doc["cli/plot/png_sha256"] = {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
-                                  for p in sorted((d / "figs").glob("*.png"))}  # fmt: skip
+                                  for p in sorted((d / "figs").glob("*.png")) if p.stem != ADDED_FIGURE}  # fmt: skip
 
     out = d / "e.parquet"
     bad = {
@@ -369,6 +381,41 @@ def _csv_without_added(csv: bytes) -> bytes:
     assert all(c in header for c in ADDED_COLUMNS), header
     keep = [i for i, c in enumerate(header) if c not in ADDED_COLUMNS]
     return b"\n".join(b",".join(line.split(b",")[i] for i in keep) if line else line for line in lines)
+
+
+def _help_without_added_option(text):
+    """--help without the ADDED_OPTION's lines (its row of the options box, to its [default: ...] line)."""
+    lines = text.split("\n")
+    start = next(i for i, line in enumerate(lines) if re.match(rf"│ +{ADDED_OPTION} ", line))
+    end = next(i for i in range(start, len(lines)) if "[default: " in lines[i])
+    return "\n".join(lines[:start] + lines[end + 1 :])
+
+
+def _without_added_figure(names):
+    added = [f"{ADDED_FIGURE}.pdf", f"{ADDED_FIGURE}.png"]
+    assert all(a in names for a in added), names
+    return [n for n in names if n not in added]
+
+
+def _report_without_additions(page, added_png):
+    """report.html without the added figure, the added column of its table and source.key in its JSON."""
+    lines = page.split("\n")
+    figure = [i for i, line in enumerate(lines) if f"{ADDED_FIGURE}.pdf" in line]
+    assert len(figure) == 1 and added_png in lines[figure[0]]
+    del lines[figure[0]]
+    header = next(line for line in lines if line.startswith("<h2>Scores</h2>"))
+    col = re.findall(r"<th>(.*?)</th>", header).index(ADDED_REPORT_COLUMN)
+    key = [i for i, line in enumerate(lines) if line.strip() == '&quot;key&quot;: &quot;activations&quot;,']
+    assert len(key) == 1
+    del lines[key[0]]
+    out = []
+    for line in lines:
+        if line.startswith("<tr>") or line.startswith("<h2>Scores</h2>"):
+            head, _, row = line.partition("<tr>")
+            cells = re.findall(r"<t[hd]>.*?</t[hd]>", row)
+            line = head + "<tr>" + "".join(c for i, c in enumerate(cells) if i != col) + "</tr>"
+        out.append(line)
+    return "\n".join(out)
 
 
 def _take_out_additions(arrays, doc, problems):

@@ -90,25 +90,39 @@ def _npy_header(f: IO[bytes], where: str, available: int) -> tuple[tuple[int, ..
     return shape, fortran, dtype, header
 
 
-def _read_npz(path: Path) -> Raw:
+def _wanted(name: str | None, key: str) -> str | None:
+    """The raw key under which to keep the file's array ``name`` when ``key`` is scored, or None to skip it."""
+    if name == key:
+        return "activations"
+    if name == "activations" or name not in (*_ARRAY_KEYS, "config"):
+        return None
+    return name
+
+
+def _read_npz(path: Path, key: str = "activations") -> tuple[Raw, list[str]]:
     out = {}
+    found = []
     with zipfile.ZipFile(path) as zf:
         for info in zf.infolist():
-            key = info.filename[:-4] if info.filename.endswith(".npy") else None
-            if key not in (*_ARRAY_KEYS, "config"):
+            name = info.filename[:-4] if info.filename.endswith(".npy") else None
+            if name is not None:
+                found.append(name)
+            wanted = _wanted(name, key)
+            if wanted is None:
                 continue
+            key_of_member = wanted
             where = f"{path}: member {info.filename}"
             with zf.open(info) as member:
                 shape, fortran, dtype, header = _npy_header(member, where, info.file_size)
-            if info.compress_type == zipfile.ZIP_STORED and key != "config":
+            if info.compress_type == zipfile.ZIP_STORED and key_of_member != "config":
                 # The activations are the bulk of the file: map them (and any other uncompressed array)
                 # straight from disk instead of copying them through zipfile. (This skips the zip CRC:
                 # the price of not reading gigabytes twice.)
-                out[key] = _mapped_member(path, info, shape, fortran, dtype, header)
+                out[key_of_member] = _mapped_member(path, info, shape, fortran, dtype, header)
             else:
                 with zf.open(info) as member:  # reading it whole checks the zip CRC
-                    out[key] = np.lib.format.read_array(member, allow_pickle=False)
-    return out
+                    out[key_of_member] = np.lib.format.read_array(member, allow_pickle=False)
+    return out, found
 
 
 def _mapped_member(path: Path, info: zipfile.ZipInfo, shape: tuple[int, ...], fortran: bool, dtype: np.dtype[Any],
@@ -138,9 +152,12 @@ def _load_npy(path: Path, *, mmap: bool) -> NDArray[Any]:
     return np.load(path, allow_pickle=False)
 
 
-def _read_npy(path: Path) -> Raw:
+def _read_npy(path: Path, key: str = "activations") -> tuple[Raw, list[str]]:
     # A bare .npy holds only the activations; positions and headings come from siblings
     # <stem>.positions.npy and <stem>.headings.npy.
+    if key != "activations":
+        raise GridstatsInputError(f"{path}: expected a file with several keys for key {key!r}, got an .npy array, "
+                                  "which holds the activations alone; score an .npz, .h5 or .parquet file")  # fmt: skip
     out = {"activations": _load_npy(path, mmap=True)}
     stem = path.name[: -len(".npy")]
     for key in ("positions", "headings", "extent"):
@@ -155,7 +172,7 @@ def _read_npy(path: Path) -> Raw:
                 if not read_error(exc):
                     raise
                 raise GridstatsInputError(could_not_read(sib, ".npy", exc)) from None
-    return out
+    return out, [k for k in out if k != "extent"]
 
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -216,40 +233,44 @@ def _check_global_heaps(path: Path, ds: Any = None) -> None:
                 p += need
 
 
-def _read_h5(path: Path) -> Raw:
+def _read_h5(path: Path, key: str = "activations") -> tuple[Raw, list[str]]:
     import h5py
 
     out = {}
     with h5py.File(path, "r") as f:
-        for key in (*_ARRAY_KEYS, "config"):
-            if key in f:
-                ds = f[key]
+        found = list(f.keys())
+        for name in (key, *_ARRAY_KEYS, "config"):
+            stored = _wanted(name, key)
+            if stored is None or stored in out:
+                continue
+            if name in f:
+                ds = f[name]
                 if not isinstance(ds, h5py.Dataset):
-                    raise GridstatsInputError(f"{path}: expected '{key}' to be a dataset, got a {type(ds).__name__}")
-                if key != "config":
+                    raise GridstatsInputError(f"{path}: expected '{name}' to be a dataset, got a {type(ds).__name__}")
+                if name != "config":
                     # Before reading: a variable-length array would be read through the global heap, and a
                     # huge string array for nothing.
-                    check_numbers(ds, key, path)
+                    check_numbers(ds, name, path)
                 # A flipped dimension in the metadata would make h5py allocate (and zero-fill) a huge array:
                 # an unfiltered dataset must store all the bytes its shape declares.
                 dcpl = ds.id.get_create_plist()
                 plain = dcpl.get_nfilters() == 0 and dcpl.get_external_count() == 0
                 if plain and ds.id.get_storage_size() < ds.nbytes:
                     raise GridstatsInputError(
-                        f"{path}: expected '{key}' to store {ds.nbytes} bytes for shape {ds.shape} {ds.dtype}, "
+                        f"{path}: expected '{name}' to store {ds.nbytes} bytes for shape {ds.shape} {ds.dtype}, "
                         f"got {ds.id.get_storage_size()}; the file is damaged or was not fully written: write it again"
                     )
-                if key == "config" and ds.dtype.kind == "O":
+                if name == "config" and ds.dtype.kind == "O":
                     _check_global_heaps(path, ds)
-                out[key] = ds[()]
-            elif key in ("extent", "config") and key in f.attrs:
-                dtype = f.attrs.get_id(key).dtype
-                if key == "extent":
+                out[stored] = ds[()]
+            elif name in ("extent", "config") and name in f.attrs:
+                dtype = f.attrs.get_id(name).dtype
+                if name == "extent":
                     check_numbers(np.empty(0, dtype), "extent", path)
                 elif dtype.kind == "O":
                     _check_global_heaps(path)
-                out[key] = f.attrs[key]
-    return out
+                out[name] = f.attrs[name]
+    return out, found
 
 
 def _column_to_numpy(col: Any, name: str, path: Path) -> NDArray[Any]:
@@ -273,12 +294,14 @@ def _column_to_numpy(col: Any, name: str, path: Path) -> NDArray[Any]:
     return arr.to_numpy(zero_copy_only=False).reshape(shape)
 
 
-def _read_parquet(path: Path) -> Raw:
+def _read_parquet(path: Path, key: str = "activations") -> tuple[Raw, list[str]]:
     import pyarrow.parquet as pq
 
     table = pq.read_table(path)
     names = set(table.column_names)
-    out = {k: _column_to_numpy(table[k], k, path) for k in (*KEYS, "decoded_positions") if k in names}
+    out = {k: _column_to_numpy(table[k], k, path) for k in (*KEYS[1:], "decoded_positions") if k in names}
+    if key in names:
+        out = {"activations": _column_to_numpy(table[key], key, path), **out}
     if "positions" not in out and {"x", "y"} <= names:
         out["positions"] = np.stack(
             [_column_to_numpy(table["x"], "x", path), _column_to_numpy(table["y"], "y", path)], axis=-1
@@ -294,7 +317,7 @@ def _read_parquet(path: Path) -> Raw:
             ) from None
     if b"config" in meta:
         out["config"] = meta[b"config"]
-    return out
+    return out, list(table.column_names)
 
 
 def could_not_read(path: Path, suffix: str, exc: BaseException) -> str:
@@ -313,5 +336,6 @@ def check_numbers(arr: NDArray[Any], key: str, path: Path) -> None:
     raise GridstatsInputError(f"{path}: expected '{key}' to hold real numbers, got dtype {arr.dtype}{hint}")
 
 
-# Reader of each suffix: path -> the raw arrays (and 'config') it found.
-READERS: dict[str, Callable[[Path], Raw]] = {".npz": _read_npz, ".npy": _read_npy, ".h5": _read_h5, ".hdf5": _read_h5, ".parquet": _read_parquet}
+# Reader of each suffix: (path, key) -> the raw arrays (and 'config') it found, the array under ``key`` as
+# 'activations'; and the names of the arrays in the file.
+READERS: dict[str, Callable[[Path, str], tuple[Raw, list[str]]]] = {".npz": _read_npz, ".npy": _read_npy, ".h5": _read_h5, ".hdf5": _read_h5, ".parquet": _read_parquet}

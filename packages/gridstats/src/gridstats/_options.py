@@ -31,6 +31,12 @@ EXTENT = typer.Option(
     None, "--extent", metavar="XMIN,XMAX,YMIN,YMAX",
     help="Arena in metres. Default: the file's 'extent' key, else the positions' min and max.",
 )  # fmt: skip
+KEY = typer.Option(
+    "activations", "--key", metavar="NAME",
+    help="The file's array to score: any per-trajectory (N, T, K) array matching 'positions', e.g. 'lstm' (the "
+    "LSTM hidden state) or 'lstm_cell'. Recorded in the table's metadata (source.key). Null files are read "
+    "with the same key.",
+)  # fmt: skip
 BINS = typer.Option(32, "--bins", min=2, help="Spatial bins per side.")
 SIGMA = typer.Option(0.0, "--sigma", min=0.0, help="NaN-aware Gaussian smoothing of the rate maps, in bins.")
 HD_BINS = typer.Option(36, "--hd-bins", min=4, help="Head-direction bins over 360 degrees.")
@@ -62,6 +68,7 @@ class MapOptions:
     sigma: float = _option(SIGMA)
     hd_bins: int = _option(HD_BINS)
     nan_mode: str = _option(NAN_MODE)
+    key: str = _option(KEY)
 
     def check(self) -> None:
         """The checks typer does not make, named by option (before any file is read)."""
@@ -69,6 +76,8 @@ class MapOptions:
             raise CliError(f"expected --nan-mode 'exclude' or 'zero', got {self.nan_mode!r}")
         if not math.isfinite(self.sigma):
             raise CliError(f"expected --sigma to be a finite number of bins >= 0, got {self.sigma!r}")
+        if not self.key.strip():
+            raise CliError("expected --key to name an array of the file, got an empty name")
 
     def parsed_extent(self) -> tuple[tuple[float, float], tuple[float, float]] | None:
         """--extent XMIN,XMAX,YMIN,YMAX as ((xmin, xmax), (ymin, ymax)) metres (checked later, with the file), or None."""

@@ -32,6 +32,7 @@ class ActivationsData(TypedDict):
     extent: Extent | None  # ((xmin, xmax), (ymin, ymax)), metres
     config: dict[str, Any] | None  # the file's 'config' JSON object
     path: str
+    key: str  # the file's key that was read as the activations ("activations" unless asked otherwise)
 
 
 def _decode(v: Any) -> Any:
@@ -59,7 +60,8 @@ def _parse_config(v: Any, path: Path) -> dict[str, Any] | None:
     return parsed
 
 
-def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None = None) -> ActivationsData:
+def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None = None,
+                     key: str = "activations") -> ActivationsData:  # fmt: skip
     """Read an activations file.
 
     Parameters
@@ -71,6 +73,10 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
         activations alone, with ``<stem>.positions.npy`` (and ``<stem>.headings.npy``) beside it.
     extent : ((xmin, xmax), (ymin, ymax)), optional, keyword-only
         Overrides the file's extent.
+    key : str, keyword-only
+        The file's array to read as the activations, e.g. ``"lstm"`` (the LSTM hidden state of an slgcm
+        export, docs/activations.md) or ``"lstm_cell"``: any per-sample array of shape (N, steps, K) or
+        (T, K) matching ``positions``. Default ``"activations"``. A ``.npy`` file has only the activations.
 
     Returns
     -------
@@ -78,7 +84,7 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
         ``activations`` (T, U), ``positions`` (T, 2), ``headings`` (T,) or None (samples flattened in
         order), ``decoded_positions`` (T, 2) or None (a network's position estimate, metres), ``extent``
         (or None: then the scorer uses the positions' min and max), ``config`` (dict or
-        None) and ``path``.
+        None), ``path`` and ``key``.
 
     Raises
     ------
@@ -93,30 +99,36 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
     if suffix not in READERS:
         raise GridstatsInputError(f"expected a file ending in {', '.join(SUFFIXES)}, got {path.name!r}")
     try:
-        raw = READERS[suffix](path)
+        raw, found = READERS[suffix](path, key)
     except GridstatsInputError:
         raise
     except Exception as exc:
         if not read_error(exc):
             raise
         raise GridstatsInputError(could_not_read(path, suffix, exc)) from None
-    for key in ("activations", "positions"):
-        if key not in raw:
+    if key != "activations" and "activations" not in raw:
+        raise GridstatsInputError(f"{path}: expected key '{key}' to score, got keys {sorted(found)}; "
+                                  "choose one of them")  # fmt: skip
+    for name in ("activations", "positions"):
+        if name not in raw:
             hint = f"; put the positions in {path.stem}.positions.npy" if suffix == ".npy" else ""
-            raise GridstatsInputError(f"{path}: expected key '{key}', got keys {sorted(raw)}{hint}")
+            raise GridstatsInputError(f"{path}: expected key '{name}', got keys {sorted(raw)}{hint}")
     arrays = {k: np.asarray(raw[k]) for k in ("activations", "positions", "headings", "decoded_positions")
               if raw.get(k) is not None}  # fmt: skip
-    for key, arr in arrays.items():
-        check_numbers(arr, key, path)
+    for name, arr in arrays.items():
+        check_numbers(arr, key if name == "activations" else name, path)
     act, pos = arrays["activations"], arrays["positions"]
     if act.ndim not in (2, 3):
-        raise GridstatsInputError(f"{path}: expected 'activations' of shape (T, U) or (N, steps, U), got {act.shape}")
+        raise GridstatsInputError(f"{path}: expected '{key}' of shape (T, U) or (N, steps, U), got {act.shape}")
     if act.size == 0:
         raise GridstatsInputError(
-            f"{path}: expected 'activations' with at least one sample and one unit, got shape {act.shape}"
+            f"{path}: expected '{key}' with at least one sample and one unit, got shape {act.shape}"
         )
     lead = act.shape[:-1]
     if pos.shape != lead + (2,):
+        if key != "activations":
+            raise GridstatsInputError(f"{path}: expected '{key}' of shape (N, steps, K) matching 'positions' "
+                                      f"{pos.shape}, got {act.shape}")  # fmt: skip
         raise GridstatsInputError(
             f"{path}: expected 'positions' of shape {lead + (2,)} to match 'activations' {act.shape}, got {pos.shape}"
         )
@@ -151,18 +163,18 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
     config = _parse_config(raw.get("config"), path)
     finite = {}
     sampled: list[tuple[str, NDArray[Any] | None]] = [("positions", pos), ("headings", hd)]
-    for key, values in sampled:
+    for name, values in sampled:
         if values is not None and values.dtype.kind == "f" and values.size:
-            finite[key] = int(np.isfinite(values).sum())
+            finite[name] = int(np.isfinite(values).sum())
     if finite.get("positions", 1) == 0:
         raise GridstatsInputError(
             f"{path}: expected finite 'positions', got all {pos.size} values NaN or infinite; nothing can be binned"
         )
     # Reported here by name; the scorer then drops those samples. (Non-finite activations are counted by
     # the binning pass itself, which saves a scan of the largest array.)
-    for key, values in sampled:
-        if values is not None and key in finite and finite[key] < values.size:
-            warn(f"{path}: '{key}' holds {values.size - finite[key]} non-finite values")
+    for name, values in sampled:
+        if values is not None and name in finite and finite[name] < values.size:
+            warn(f"{path}: '{name}' holds {values.size - finite[name]} non-finite values")
     return {
         "activations": act.reshape(-1, act.shape[-1]),
         "positions": pos.reshape(-1, 2),
@@ -171,4 +183,5 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
         "extent": ext,
         "config": config,
         "path": str(path),
+        "key": key,
     }

@@ -116,7 +116,7 @@ def _load_and_score(
     paths = list((nulls.null if nulls else None) or [])  # the repeatable --null: a list of paths, or None
     shuffles = nulls.shuffles if nulls else 0
     task = progress.add_task("reading", total=3 + len(paths) + (shuffles > 0)) if progress else None
-    data = read_activations(file, extent=maps.parsed_extent())
+    data = read_activations(file, extent=maps.parsed_extent(), key=maps.key)
     if data["extent"] is None:
         from ._binning import default_extent
 
@@ -125,7 +125,7 @@ def _load_and_score(
     null_thr = None
     for path in paths:
         step(task, f"scoring null file {Path(path).name}")
-        nd = read_activations(path, extent=data["extent"])
+        nd = read_activations(path, extent=data["extent"], key=maps.key)
         thr = null_thresholds(score(nd["positions"], nd["headings"], nd["activations"], settings=settings))
         null_thr = thr if null_thr is None else merge_null_thresholds(null_thr, thr)
     shuf = None
@@ -137,7 +137,7 @@ def _load_and_score(
             settings=settings, progress=(lambda i, n: progress.update(sub, completed=i)) if progress and sub is not None else None,
         )  # fmt: skip
     step(task, "scoring")
-    source = {"file": str(file), "null_file": " and ".join(map(str, paths)) or None,
+    source = {"key": maps.key, "file": str(file), "null_file": " and ".join(map(str, paths)) or None,
               "null_files": [str(p) for p in paths], "config": data["config"]}
     table = score(data["positions"], data["headings"], data["activations"], null=null_thr, shuffle=shuf,
                   source=source, settings=settings)  # fmt: skip

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._atomic import write_bytes
 from ._validation import Extent
 
-__all__ = ["ratemap_grid", "sac_grid", "polar_grid", "spacing_histogram", "save_figure"]
+__all__ = ["ratemap_grid", "sac_grid", "polar_grid", "spacing_histogram", "share_histogram", "save_figure"]
 
 
 def _layout(n: int, ncols: int, size: float = 2.2, polar: bool = False) -> tuple[Figure, Any]:
@@ -163,6 +163,32 @@ def spacing_histogram(spacing_all: ArrayLike, spacing_above: ArrayLike, *, side_
     ax.hist(b, bins=bins, color="C0", label=f"above the gridness null ({b.size})")
     ax.axvline(side_m / 3, color="k", ls="--", lw=0.8, label="a third of the side")
     ax.set(xlabel="grid spacing (m)", ylabel="units", title=title or "Autocorrelogram spacing")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def share_histogram(share_all: ArrayLike, share_above: ArrayLike, *, title: str | None = None) -> Figure:
+    """Histogram of the six-fold share ``hex_share`` (:func:`gridstats.hexagonality`): all units, and those
+    above their gridness null threshold.
+
+    Parameters
+    ----------
+    share_all, share_above : (K,) float arrays, dimensionless in [0, 1]
+        ``p6 / (p2 + p4 + p6)``; NaN entries are ignored. 1: hexagonal; 0 with the power at order 4:
+        square; stripes spread over every even order (about 1/3).
+    title : str, optional, keyword-only
+    """
+    fig = Figure(figsize=(5.5, 3.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    a = np.asarray(share_all, dtype=np.float64)
+    b = np.asarray(share_above, dtype=np.float64)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    bins = cast(Sequence[float], np.linspace(0.0, 1.0, 26))
+    ax.hist(a, bins=bins, color="0.8", label=f"all units ({a.size})")
+    ax.hist(b, bins=bins, color="C0", label=f"above the gridness null ({b.size})")
+    ax.set(xlabel="six-fold share p6 / (p2 + p4 + p6)", ylabel="units",
+           title=title or "Hexagonality of the autocorrelogram ring")  # fmt: skip
     ax.legend(fontsize=8)
     return fig
 

@@ -19,7 +19,7 @@ from ._atomic import write_bytes
 from ._validation import GridstatsWarning
 from .autocorr import autocorrelograms
 from .headdirection import hd_scores
-from .plots import polar_grid, ratemap_grid, sac_grid, save_figure, spacing_histogram
+from .plots import polar_grid, ratemap_grid, sac_grid, save_figure, share_histogram, spacing_histogram
 from .ratemaps import ratemaps
 from .settings import ScoreSettings
 from .table import METADATA_KEY
@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 
 __all__ = ["make_figures", "write_report"]
 
-_COLUMNS = ("unit", "class", "score_60", "score_90", "spacing", "orientation", "n_peaks", "n_fields", "coherence",
+_COLUMNS = ("unit", "class", "score_60", "hex_share", "score_90", "spacing", "orientation", "n_peaks", "n_fields", "coherence",
             "border", "mvl", "preferred_direction", "spatial_info")  # fmt: skip
 
 
@@ -78,8 +78,9 @@ def make_figures(
     figures : dict
         Figure name -> list of written paths: ``grid_ratemaps`` and ``grid_sacs`` (top units by 60-degree
         gridness, the paper's Figures 10 and 11), ``border_ratemaps`` (top by border score) and
-        ``hd_polar`` (top by resultant length, when headings are present) and ``spacing_histogram`` (all
-        units, and those above their gridness null). Units of the figure's class
+        ``hd_polar`` (top by resultant length, when headings are present), ``spacing_histogram`` (all
+        units, and those above their gridness null) and ``hex_share_histogram`` (the six-fold share
+        ``hex_share`` of the same two groups). Units of the figure's class
         come first, best first; the rest of the panels go to the best of the other units. Empty when no
         unit has a finite score to rank by (all-NaN or constant input).
     """
@@ -124,6 +125,11 @@ def _make_figures(data: Mapping[str, Any], table: pa.Table, top: int, out_dir: P
         side = float(min(ext[0][1] - ext[0][0], ext[1][1] - ext[1][0]))
         fig = spacing_histogram(col["spacing"], col["spacing"][above], side_m=side)
         out["spacing_histogram"] = save_figure(fig, out_dir / "spacing_histogram")
+    if "hex_share" in col and np.isfinite(col["hex_share"]).any():
+        with np.errstate(invalid="ignore"):
+            above = col["score_60"] >= col["grid_threshold"]
+        fig = share_histogram(col["hex_share"], col["hex_share"][above])
+        out["hex_share_histogram"] = save_figure(fig, out_dir / "hex_share_histogram")
     return out
 
 
