@@ -90,7 +90,7 @@ def test_fast_path_agrees_with_a_brute_force_dft(outer, synth):
     fast = gs.hexagonality(sac, outer_radius=outer)["power"]
     slow = np.stack([_brute_force(s, 0.2, outer) for s in sac])
     np.testing.assert_allclose(fast, slow, atol=2e-3, rtol=0.02)
-    assert n_angles(N) % 12 == 0 and n_angles(N) >= 4 * np.pi * N
+    assert n_angles(N) % 12 == 0 and n_angles(N) >= 2 * np.pi * N
 
 
 def test_per_unit_outer_radius_batches_and_nan():

@@ -6,8 +6,8 @@ a square lattice at 4, 8, ...; stripes (one plane wave) at every even order, 2 i
 split their power between the orders in proportion.
 
 The SAC is sampled on circles of the gridness annulus (bilinear interpolation, a sparse operator built once
-per map size) at about 4 pi n equally spaced angles (:func:`n_angles`), so the orders are exactly orthogonal; one real FFT per circle gives
-every order of every unit at once.
+per map size) at about 2 pi n equally spaced angles (:func:`n_angles`), so the orders are exactly orthogonal;
+one real FFT per circle gives every order of every unit at once.
 """
 
 from __future__ import annotations
@@ -28,12 +28,14 @@ _MAX_ORDER = 8
 
 
 def n_angles(n: int) -> int:
-    """Angles per circle for maps of side n: about two samples per bin of the outermost circle (radius n).
+    """Angles per circle for maps of side n: about one sample per bin along the outermost circle (radius n).
 
-    Fewer alias the kinks of the bilinear interpolation into the low orders; a multiple of 12, so that the
-    samples are as symmetric as the square and hexagonal lattices.
+    Orders 1..8 need far fewer; at this density the interpolation's kinks alias into them by < 1e-3 (the
+    brute-force test at 720 angles); a multiple of 12, so that the samples are as symmetric as the square and
+    hexagonal lattices.
     """
-    return int(12 * np.ceil(np.pi * n / 3))
+    return int(12 * np.ceil(np.pi * n / 6))
+
 
 # Circles every half bin from the inner radius outwards: finer than the bilinear interpolation resolves.
 CIRCLE_STEP = 0.5
@@ -78,19 +80,20 @@ def _polar_operator(n: int, inner_radius: float) -> tuple[sparse.csr_matrix, Flo
 
 
 def circle_spectra(sac: FloatArray, n: int, inner_radius: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Per-circle angular power of a (B, M, M) batch: ``(power (C, 8, B) orders 1..8, variance (C, B), radii (C,))``.
+    """Per-circle angular power of a (B, M, M) batch: ``(power (B, C, 8) orders 1..8, variance (B, C), radii (C,))``.
 
-    ``power[j, m - 1]`` is ``2 |c_m|^2`` of circle j, with ``c_m`` its m-th angular Fourier coefficient, and
-    ``variance[j]`` the circle's angular variance (the sum of ``2 |c_m|^2`` over every order m >= 1).
+    ``power[:, j, m - 1]`` is ``2 |c_m|^2`` of circle j, with ``c_m`` its m-th angular Fourier coefficient, and
+    ``variance[:, j]`` the circle's angular variance (the sum of ``2 |c_m|^2`` over every order m >= 1, Parseval).
     """
     op, radii = _polar_operator(n, float(inner_radius))
     B = sac.shape[0]
-    vals = op @ np.ascontiguousarray(np.nan_to_num(sac, nan=0.0).reshape(B, -1).T)  # (C * A, B)
     A = n_angles(n)
-    vals = vals.reshape(radii.size, A, B)
-    f = sfft.rfft(vals, axis=1)[:, 1 : _MAX_ORDER + 1] / A
-    power = 2.0 * (f.real**2 + f.imag**2)
-    return power, vals.var(axis=1), radii
+    vals = op @ np.ascontiguousarray(np.nan_to_num(sac, nan=0.0).reshape(B, -1).T)  # (C * A, B)
+    # Angles last (contiguous) for the FFT.
+    f = sfft.rfft(np.ascontiguousarray(vals.T).reshape(B, radii.size, A), axis=-1)
+    p = (f.real**2 + f.imag**2) / (A * A)
+    var = 2.0 * p[..., 1:].sum(axis=-1) - p[..., -1]  # A is even: the Nyquist order counts once
+    return 2.0 * p[..., 1 : _MAX_ORDER + 1], var, radii
 
 
 def hexagonality(sac: ArrayLike, *, inner_radius: float = 0.2, outer_radius: ArrayLike = 1.0) -> dict[str, FloatArray]:
@@ -120,7 +123,7 @@ def hexagonality(sac: ArrayLike, *, inner_radius: float = 0.2, outer_radius: Arr
 
     Notes
     -----
-    The SAC is sampled by bilinear interpolation at ``n_angles(n)`` (about 4 pi n) equal angles on circles of radius
+    The SAC is sampled by bilinear interpolation at ``n_angles(n)`` (about 2 pi n) equal angles on circles of radius
     ``inner_radius * n + 0.5 (j + 1/2)`` bins up to ``outer_radius * n``. With ``c_m(r)`` the m-th angular
     Fourier coefficient of circle r and ``v(r)`` its angular variance, ``p_m = Σ_r r 2|c_m(r)|² / Σ_r r v(r)``:
     each circle weighs as its length, so the ring is weighted by area as in the gridness annuli, and the
@@ -172,10 +175,10 @@ def ring_power(sac: FloatArray, n: int, inner_radius: float, outer: FloatArray) 
     """(B, 8) fractions of ring variance at orders 1..8 of a (B, M, M) batch; ``outer`` (B,) in units of n."""
     power, var, radii = circle_spectra(sac, n, inner_radius)
     with np.errstate(invalid="ignore"):
-        w = radii[:, None] * (radii[:, None] <= outer[None, :] * n)  # (C, B); NaN outer: no circle
-    den = (w * var).sum(axis=0)
-    num = np.einsum("cb,cmb->bm", w, power)
+        w = radii[None, :] * (radii[None, :] <= outer[:, None] * n)  # (B, C); NaN outer: no circle
+    den = (w * var).sum(axis=1)
+    num = np.einsum("bc,bcm->bm", w, power)
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = num / den[:, None]
-    frac[~(den > _FLAT * np.maximum(w.sum(axis=0), 1.0))] = np.nan
+    frac[~(den > _FLAT * np.maximum(w.sum(axis=1), 1.0))] = np.nan
     return frac
