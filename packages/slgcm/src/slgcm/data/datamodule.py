@@ -82,7 +82,7 @@ class BatchIndexSampler(Sampler):
         stop = len(idx) - len(idx) % self.batch_size if self.drop_last else len(idx)
         skip, self.skip = self.skip, 0
         batches: list[Any] = [idx[start : start + self.batch_size]
-                   for start in range(skip * self.batch_size, stop, self.batch_size)]
+                              for start in range(skip * self.batch_size, stop, self.batch_size)]
         if self.window_steps is None or self.T is None:
             return iter(batches)
         starts = self.window_starts()
