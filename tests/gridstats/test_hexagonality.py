@@ -135,3 +135,13 @@ def test_score_table_has_the_hexagonality_beside_gridness(synth):
     maps = gs.ratemaps(pos, act, bins=32, extent=synth.EXTENT)
     h = gs.hexagonality(gs.autocorrelograms(maps), outer_radius=col["mask_60"])
     np.testing.assert_allclose(col["hex_share"], h["share"], rtol=1e-9)
+
+
+def test_blends_are_graded():
+    """A hexagon whose one wave grows into stripes: the six-fold share falls steadily, order 2 rises."""
+    alphas = [0.0, 0.5, 1.0, 2.0, 4.0, 100.0]
+    maps = np.stack([waves(PATTERNS["hex"]) + a * waves([10]) for a in alphas])
+    h = gs.hexagonality(gs.autocorrelograms(maps))
+    assert h["share"][0] > 0.95 and np.all(np.diff(h["share"]) < 0) and np.all(np.diff(h["p2"]) > 0)
+    stripes = gs.hexagonality(gs.autocorrelograms(waves([10])))["share"]
+    assert abs(h["share"][-1] - stripes) < 0.01
