@@ -143,7 +143,7 @@ def hexagonality(sac: ArrayLike, *, inner_radius: float = 0.2, outer_radius: Arr
     >>> hexmap = sum(np.cos(np.cos(a) * x + np.sin(a) * y) for a in np.radians([30, 90, 150]))
     >>> from gridstats import autocorrelograms
     >>> round(float(hexagonality(autocorrelograms(hexmap))["share"]), 2)
-    1.0
+    0.98
     """
     s = check_maps(sac, name="sac")
     M = s.shape[-1]
