@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import io
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import Colormap
 from matplotlib.figure import Figure
@@ -139,6 +140,23 @@ def polar_grid(tuning: ArrayLike, centres: NDArray[np.floating], titles: Sequenc
     return fig
 
 
+def _all_and_above(values_all: ArrayLike, values_above: ArrayLike,
+                   edges: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> tuple[Figure, Axes]:
+    """A figure with two histograms on one axis: every unit's finite value (grey) and those of the units above
+    their gridness null (blue); ``edges(a, b)`` gives the bin edges from the two finite arrays."""
+    fig = Figure(figsize=(5.5, 3.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    a = np.asarray(values_all, dtype=np.float64)
+    b = np.asarray(values_above, dtype=np.float64)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    # matplotlib's stubs ask for a Sequence[float]; it takes the array as it is.
+    bins = cast(Sequence[float], edges(a, b))
+    ax.hist(a, bins=bins, color="0.8", label=f"all units ({a.size})")
+    ax.hist(b, bins=bins, color="C0", label=f"above the gridness null ({b.size})")
+    return fig, ax
+
+
 def spacing_histogram(spacing_all: ArrayLike, spacing_above: ArrayLike, *, side_m: float,
                       title: str | None = None) -> Figure:  # fmt: skip
     """Histogram of grid spacing: all units with a spacing, and those above their gridness null threshold.
@@ -150,17 +168,8 @@ def spacing_histogram(spacing_all: ArrayLike, spacing_above: ArrayLike, *, side_
     side_m : float, metres, keyword-only
         Arena side; marked with a third of it, the largest spacing of a multi-field grid (three periods).
     """
-    fig = Figure(figsize=(5.5, 3.2), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    a = np.asarray(spacing_all, dtype=np.float64)
-    b = np.asarray(spacing_above, dtype=np.float64)
-    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-    edges = np.linspace(0.0, max(side_m, a.max() if a.size else 0.0, b.max() if b.size else 0.0), 33)
-    # matplotlib's stubs ask for a Sequence[float]; it takes the array as it is.
-    bins = cast(Sequence[float], edges)
-    ax.hist(a, bins=bins, color="0.8", label=f"all units ({a.size})")
-    ax.hist(b, bins=bins, color="C0", label=f"above the gridness null ({b.size})")
+    fig, ax = _all_and_above(spacing_all, spacing_above, lambda a, b: np.linspace(
+        0.0, max(side_m, a.max() if a.size else 0.0, b.max() if b.size else 0.0), 33))
     ax.axvline(side_m / 3, color="k", ls="--", lw=0.8, label="a third of the side")
     ax.set(xlabel="grid spacing (m)", ylabel="units", title=title or "Autocorrelogram spacing")
     ax.legend(fontsize=8)
@@ -178,15 +187,7 @@ def share_histogram(share_all: ArrayLike, share_above: ArrayLike, *, title: str 
         square; stripes spread over every even order (about 1/3).
     title : str, optional, keyword-only
     """
-    fig = Figure(figsize=(5.5, 3.2), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    a = np.asarray(share_all, dtype=np.float64)
-    b = np.asarray(share_above, dtype=np.float64)
-    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-    bins = cast(Sequence[float], np.linspace(0.0, 1.0, 26))
-    ax.hist(a, bins=bins, color="0.8", label=f"all units ({a.size})")
-    ax.hist(b, bins=bins, color="C0", label=f"above the gridness null ({b.size})")
+    fig, ax = _all_and_above(share_all, share_above, lambda a, b: np.linspace(0.0, 1.0, 26))
     ax.set(xlabel="six-fold share p6 / (p2 + p4 + p6)", ylabel="units",
            title=title or "Hexagonality of the autocorrelogram ring")  # fmt: skip
     ax.legend(fontsize=8)
