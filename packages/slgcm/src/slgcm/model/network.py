@@ -75,6 +75,9 @@ class GridCellNet(nn.Module):
         LSTM (Sonnet ``gated_rnn.py``) and σ = 1/√fan_in for every linear layer, zero biases (Sonnet ``Linear``).
     """
 
+    #: the velocity input it was built for (``data.velocity_input``; set by :func:`slgcm.training.build.build_parts`)
+    velocity_input: str = "egocentric"
+
     def __init__(self, n_place: int, n_hd: int, input_size: int = 3, hidden_size: int = 128,
                  bottleneck_size: int = 256, dropout: float = 0.5, bottleneck_bias: bool = False,
                  forget_bias: float = 1.0, init: str = "pytorch", bottleneck_activation: str = "none",

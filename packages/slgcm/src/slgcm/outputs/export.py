@@ -44,17 +44,18 @@ def run_network(net: GridCellNet, place: PlaceCells, hd: HeadDirectionCells, blo
     ``velocity_input`` (set from the run config's ``data.velocity_input`` by :func:`slgcm.training.build.build_parts`;
     ``egocentric``, the block as it is, for networks built without it): :func:`slgcm.data.inputs.velocity_inputs`.
     """
-    block = apply_velocity_input(block, getattr(net, "velocity_input", "egocentric"))
+    block = apply_velocity_input(block, net.velocity_input)
     was_training = net.training
     net.eval()
     try:
         device = next(net.parameters()).device
         t = {k: torch.as_tensor(np.asarray(v, dtype=np.float32), device=device)
              for k, v in block.items() if k != "traj_id"}
-        out = net(t["ego_vel"], place.code(t["init_pos"]), hd.code(t["init_hd"]))
+        pc0, hd0 = place.code(t["init_pos"]), hd.code(t["init_hd"])
+        out = net(t["ego_vel"], pc0, hd0)
         dec_pos = place.decode(out.pc_logits, decode_k)
         dec_hd = hd.decode(softmax(out.hd_logits))
-        cell = net.cell_states(t["ego_vel"], place.code(t["init_pos"]), hd.code(t["init_hd"])) if lstm_cell else None
+        cell = net.cell_states(t["ego_vel"], pc0, hd0) if lstm_cell else None
     finally:
         net.train(was_training)
     n = len(t["ego_vel"])

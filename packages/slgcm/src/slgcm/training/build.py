@@ -71,7 +71,7 @@ def build_parts(cfg, extent) -> tuple[PlaceCells, HeadDirectionCells, GridCellNe
     hd = instantiate(cfg.cells.head_direction)
     mode = velocity_input(cfg)
     net = instantiate(cfg.model.net, n_place=place.n_cells, n_hd=hd.n_cells, input_size=input_size(mode))
-    setattr(net, "velocity_input", mode)  # noqa: B010 - a str attribute, which nn.Module's __setattr__ types exclude
+    net.velocity_input = mode
     return place, hd, net
 
 
