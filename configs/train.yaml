@@ -13,6 +13,10 @@ defaults:
   - hydra: default
   # a preset from configs/experiment/ (smoke, fast, paper, banino); it may override anything above
   - experiment: null
+  # one lever of a search, applied on top of the preset (configs/lever/; the issue-15 search: hparams_search=hex)
+  - lever: null
+  # a sweep's settings (configs/hparams_search/; hex: the levers of configs/lever/ as one Hydra multirun)
+  - hparams_search: null
 
 # Seed of everything (data order, cell centres, weights, dropout). Always an integer, recorded in every output.
 seed: 0

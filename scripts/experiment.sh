@@ -9,10 +9,13 @@
 #   N_SCORE   eval trajectories exported and scored (default 1000; also the untrained-network snapshot's size)
 #   SHUFFLES  circular-shift shuffles per unit for the null thresholds (default 20)
 #   BIN       directory holding the console scripts (default: the one of `slgcm-train` on PATH)
+#   TRAIN     0: skip the train stage and score RUN_DIR's checkpoint as it is (a job of scripts/search.sh)
+#   WINDOW_STEPS  K: export and score K-step windows (slgcm-export --window-steps), for a network trained on them;
+#             the untrained-network null is then exported the same way (--untrained) instead of the step-0 snapshot
 set -euo pipefail
 
 if [[ $# -lt 2 || "$1" == -h || "$1" == --help ]]; then
-  sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'
   exit 2
 fi
 data=$1 run=$2
@@ -20,6 +23,8 @@ shift 2
 N_SCORE=${N_SCORE:-1000}
 SHUFFLES=${SHUFFLES:-20}
 BIN=${BIN:-$(dirname "$(command -v slgcm-train || echo .venv/bin/slgcm-train)")}
+TRAIN=${TRAIN:-1}
+WINDOW_STEPS=${WINDOW_STEPS:-}
 if [[ ! -f "$data/manifest.json" ]]; then
   echo "experiment.sh: error: expected a trajgen dataset (manifest.json) in $data, got none; run trajgen generate first" >&2
   exit 2
@@ -43,7 +48,13 @@ if [[ ! " ${overrides[*]} " =~ " callbacks.activation_snapshots.every_n_steps=" 
   overrides+=(callbacks.activation_snapshots.every_n_steps=1000000000)
 fi
 marker=$run/.trained
-if [[ -f "$marker" && "$(cat "$marker")" == "${overrides[*]}" && -f "$ckpt" ]]; then
+if [[ "$TRAIN" == 0 ]]; then
+  if [[ ! -f "$ckpt" ]]; then
+    echo "experiment.sh: error: expected a checkpoint at $ckpt with TRAIN=0, got none; train it first" >&2
+    exit 2
+  fi
+  say "train: skipped (TRAIN=0; $ckpt)"
+elif [[ -f "$marker" && "$(cat "$marker")" == "${overrides[*]}" && -f "$ckpt" ]]; then
   say "train: done already ($ckpt)"
 else
   say "train"
@@ -55,11 +66,21 @@ fi
 
 # The target null (random mixtures of the place-cell targets at the same positions) is written beside the export:
 # with centre-surround targets such mixtures alone score high on gridness (docs/results.md).
+window=()
+[[ -n "$WINDOW_STEPS" ]] && window=(--window-steps "$WINDOW_STEPS")
+untrained=$run/snapshots/step_00000000.npz
 if newer "$ckpt" "$run/acts.h5" || [[ ! -f "$run/target_null.h5" ]]; then
   say "export"
   run "$BIN/slgcm-export" "$ckpt" --data "$data" --split eval --max-trajectories "$N_SCORE" --out "$run/acts.h5" \
-    --target-null "$run/target_null.h5"
+    --target-null "$run/target_null.h5" "${window[@]}"
+  if [[ -n "$WINDOW_STEPS" ]]; then
+    # the step-0 snapshot ran whole trajectories: the untrained network's null must see the same windows, whose
+    # initial states alone carry the place code
+    run "$BIN/slgcm-export" "$ckpt" --untrained --data "$data" --split eval --max-trajectories "$N_SCORE" \
+      --out "$run/untrained.h5" "${window[@]}"
+  fi
 else say "export: up to date ($run/acts.h5)"; fi
+[[ -n "$WINDOW_STEPS" ]] && untrained=$run/untrained.h5
 
 if newer "$ckpt" "$run/eval/decoding_error.csv"; then
   say "evaluate"
@@ -69,7 +90,7 @@ else say "evaluate: up to date ($run/eval)"; fi
 if newer "$run/acts.h5" "$run/report/report.html"; then
   say "score and report"
   extra=()
-  for null in "$run/snapshots/step_00000000.npz" "$run/target_null.h5"; do
+  for null in "$untrained" "$run/target_null.h5"; do
     [[ -f "$null" ]] && extra+=(--null "$null")
   done
   for f in "$run/eval/training_curves.png" "$run/eval/decoding_error.png"; do [[ -f "$f" ]] && extra+=(--figure "$f"); done

@@ -1,11 +1,17 @@
 #!/usr/bin/env python
 """Print the headline numbers of finished experiment runs as one Markdown table (the tables of docs/results.md).
 
-    python scripts/results_table.py RUN_DIR [RUN_DIR ...]
+    python scripts/results_table.py [--search] RUN_DIR [RUN_DIR ...]
 
 Each RUN_DIR is one ``scripts/experiment.sh`` run: the table reads ``report/summary.json`` (gridstats' headline),
 ``eval/decoding_error.csv`` (slgcm-eval) and the step count of ``checkpoints/last.ckpt``. A run that has not got
 as far as its report is listed with the reason instead of numbers.
+
+``--search`` (scripts/search.sh): the runs are jobs of a Hydra multirun; rows are sorted by the search's objective,
+the units in gridstats' strict grid class (above all three nulls, six clean peaks: ``classified grid``), and four
+columns follow: the six-fold share of the autocorrelogram ring (median over the units above the null, and the
+number of units above the null with a share > 0.5), the training wall time from Lightning's timer in the
+checkpoint, and the job's overrides from ``.hydra/overrides.yaml``.
 """
 
 from __future__ import annotations
@@ -62,16 +68,65 @@ def row(run: Path) -> list[str]:
     ]
 
 
+SEARCH_COLUMNS = ("six-fold share (median above null; n > 0.5)", "training wall min", "overrides")
+
+
+def _hexagonality(run: Path) -> str:
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(run / "report" / "scores.parquet", columns=["score_60", "grid_threshold", "hex_share"])
+    s60, bar, share = (np.asarray(t[c], dtype=np.float64) for c in ("score_60", "grid_threshold", "hex_share"))
+    above = share[s60 >= bar]
+    above = above[np.isfinite(above)]
+    return f"{np.median(above):.2f}; {int((above > 0.5).sum())}" if above.size else "—"
+
+
+def _wall_min(run: Path) -> str:
+    import torch
+
+    ckpt = torch.load(run / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    timer = (ckpt.get("callbacks") or {}).get("Timer")  # Lightning's, present when trainer.max_time was set
+    return f"{sum(timer['time_elapsed'].values()) / 60:.1f}" if timer else "—"
+
+
+def _overrides(run: Path) -> str:
+    path = run / ".hydra" / "overrides.yaml"
+    if not path.is_file():
+        return "—"
+    keep = [ln[2:].strip() for ln in path.read_text().splitlines() if ln.startswith("- ")]
+    return "`" + " ".join(o for o in keep if not o.startswith(("data.root=", "hydra."))) + "`"
+
+
+def search_row(run: Path) -> tuple[int, list[str]]:
+    """A row of the search table and its objective (-1 for a run without a report)."""
+    base = row(run)
+    summary = run / "report" / "summary.json"
+    if not summary.is_file():
+        return -1, base + [""] * len(SEARCH_COLUMNS)
+    objective = int(json.loads(summary.read_text())["n_grid"])
+    return objective, base + [_hexagonality(run), _wall_min(run), _overrides(run)]
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__.strip())
         return 2
+    search = argv[0] == "--search"
+    if search:
+        argv = argv[1:]
     missing = [a for a in argv if not Path(a).is_dir()]
     if missing:
         print(f"results_table: error: expected run directories, got {', '.join(missing)}", file=sys.stderr)
         return 2
-    print("| " + " | ".join(COLUMNS) + " |")
-    print("|" + "---|" * len(COLUMNS))
+    columns = COLUMNS + SEARCH_COLUMNS if search else COLUMNS
+    print("| " + " | ".join(columns) + " |")
+    print("|" + "---|" * len(columns))
+    if search:
+        rows = sorted((search_row(Path(a)) for a in argv), key=lambda r: -r[0])  # stable: ties keep their order
+        for _, cells in rows:
+            print("| " + " | ".join(cells) + " |")
+        return 0
     for a in argv:
         print("| " + " | ".join(row(Path(a))) + " |")
     return 0

@@ -26,7 +26,7 @@ import torch
 from slgcm.errors import ConfigError
 
 __all__ = ["VELOCITY_INPUTS", "check_velocity_input", "input_size", "velocity_inputs", "apply_velocity_input",
-           "check_window_steps", "window_starts", "cut_windows", "to_batch"]
+           "check_window_steps", "window_starts", "cut_windows", "tile_windows", "to_batch"]
 
 #: Velocity-input modes and the network input size each gives.
 VELOCITY_INPUTS = {"egocentric": 3, "allocentric": 2, "egocentric+heading": 5}
@@ -145,6 +145,30 @@ def cut_windows(arrays: dict[str, np.ndarray], starts: np.ndarray, window_steps:
     out["init_pos"] = np.where(first[:, None], arrays["init_pos"], arrays["target_pos"][rows, prev])
     out["init_hd"] = np.where(first, arrays["init_hd"], arrays["target_hd"][rows, prev])
     return out
+
+
+def tile_windows(arrays: dict[str, np.ndarray], window_steps: int) -> dict[str, np.ndarray]:
+    """Cut every trajectory into its consecutive windows of K steps: what ``slgcm-export --window-steps K`` scores.
+
+    Parameters
+    ----------
+    arrays : dict of str to numpy.ndarray
+        n trajectories of T steps, as for :func:`cut_windows`; ``traj_id`` (n,) is repeated per window.
+    window_steps : int
+        K, in 1..T (:func:`check_window_steps`); the last T mod K steps of each trajectory are dropped.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        n·(T // K) windows of K steps, trajectory by trajectory and in order along each (window j of trajectory i
+        is row i·(T // K) + j and starts at step j·K), each with the initial pose of the step before it.
+    """
+    T = arrays["target_hd"].shape[1]
+    per = T // window_steps
+    n = len(arrays["target_hd"])
+    starts = np.tile(np.arange(per, dtype=np.int64) * window_steps, n)
+    repeated = {k: np.repeat(v, per, axis=0) for k, v in arrays.items()}
+    return cut_windows(repeated, starts, window_steps)
 
 
 def to_batch(arrays: dict[str, np.ndarray], velocity_field: str, velocity_input: str = "egocentric",

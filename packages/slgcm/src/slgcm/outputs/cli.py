@@ -53,6 +53,13 @@ def export(
     lstm_cell: Annotated[bool, typer.Option(
         "--lstm-cell", help="also write lstm_cell (N, T, hidden), the LSTM's cell state after every step "
                             "(score it with gridstats score --key lstm_cell); about T times slower to compute")] = False,
+    window_steps: Annotated[int | None, typer.Option(
+        "--window-steps", help="K: cut each trajectory into its consecutive windows of K steps, each started from "
+        "the true pose before it, and write them as trajectories of K steps (how a network trained with "
+        "data.window_steps=K is scored); default: whole trajectories")] = None,
+    untrained_network: Annotated[bool, typer.Option(
+        "--untrained", help="export the network before training instead: the same architecture and seed, weights "
+        "drawn afresh (the untrained-network null for settings such as --window-steps)")] = False,
 ) -> None:
     """Write linear-layer and LSTM activations, true and decoded poses per step (docs/activations.md)."""
     from slgcm.outputs.export import export_activations
@@ -60,7 +67,8 @@ def export(
     try:
         path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
                                   max_trajectories=max_trajectories, target_null=target_null, null_seed=null_seed,
-                                  verify=verify, lstm_cell=lstm_cell)
+                                  verify=verify, lstm_cell=lstm_cell, window_steps=window_steps,
+                                  untrained_network=untrained_network)
     except (SlgcmError, OSError) as exc:
         _fail("slgcm-export", exc, out)
     print(path)

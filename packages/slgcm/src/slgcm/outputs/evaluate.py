@@ -31,7 +31,8 @@ class EvalResult:
     n : int
         Trajectories evaluated.
     trained_T : int or None
-        Sequence length the network was trained on (steps beyond it test generalisation to longer paths).
+        Sequence length the network was trained on: ``data.window_steps`` when it was trained on windows, else the
+        dataset's T (steps beyond it test generalisation to longer paths).
     """
 
     pos_err_cm: np.ndarray
@@ -75,7 +76,8 @@ def evaluate(ckpt: str | Path | Loaded, data: str | Path, split: str = "eval", b
         n += len(d)
     if n == 0:
         raise ConfigError(f"expected trajectories in split {split!r} of {data}, got none")
-    trained_T = (loaded.config.get("dataset") or {}).get("T")
+    # a network trained on K-step windows was trained on K steps: the steps after them test generalisation
+    trained_T = (loaded.config.get("data") or {}).get("window_steps") or (loaded.config.get("dataset") or {}).get("T")
     return EvalResult(s_pos / n, np.sqrt(s_pos2 / n), s_hd / n, n, trained_T)
 
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import copy
+import dataclasses
 import json
 from collections.abc import Iterator
 from pathlib import Path
@@ -10,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from slgcm.data.inputs import apply_velocity_input
+from slgcm.data.inputs import apply_velocity_input, check_window_steps, tile_windows
 from slgcm.data.manifest import Manifest, read_manifest
 from slgcm.data.shards import iter_shard_blocks
 from slgcm.errors import ConfigError
@@ -21,7 +23,7 @@ from slgcm.outputs.writers import open_writer
 from slgcm.training.build import Loaded, load_checkpoint
 
 __all__ = ["EXPORT_FIELDS", "run_network", "iter_split", "export_activations", "export_shapes", "export_meta",
-           "check_compatible", "mixture_weights", "target_mixture"]
+           "check_compatible", "mixture_weights", "target_mixture", "untrained"]
 
 #: Dataset fields an export reads.
 EXPORT_FIELDS = ("traj_id", "init_pos", "init_hd", "ego_vel", "target_pos", "target_hd")
@@ -162,6 +164,24 @@ def iter_split(manifest: Manifest, split: str, fields=EXPORT_FIELDS, block_rows:
                 return
 
 
+def untrained(loaded: Loaded) -> Loaded:
+    """The checkpoint's network as it was before training: the same architecture and cell ensembles, its weights
+    drawn afresh by the checkpoint's own initialisation scheme from the run's seed, ``global_step`` 0.
+
+    One of the three nulls gridstats compares trained units against (docs/results.md). ``slgcm-train`` snapshots
+    it at step 0 on whole trajectories; this one can be exported under any other setting (``--window-steps``).
+    """
+    net = copy.deepcopy(loaded.net)
+    seed = 0 if loaded.seed is None else int(loaded.seed)
+    state = torch.random.get_rng_state()
+    try:
+        torch.manual_seed(seed)
+        net.reset_parameters(str(loaded.config["model"]["net"].get("init", "pytorch")))
+    finally:
+        torch.random.set_rng_state(state)  # the caller's stream is left as it was
+    return dataclasses.replace(loaded, net=net, global_step=0)
+
+
 def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
     """Refuse a dataset whose step duration or arena differs from the training data's.
 
@@ -187,7 +207,8 @@ def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
 def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | Path, split: str = "eval",
                        batch_size: int = 500, max_trajectories: int | None = None,
                        target_null: str | Path | None = None, null_seed: int = 0, verify: bool = True,
-                       lstm_cell: bool = False) -> Path:
+                       lstm_cell: bool = False, window_steps: int | None = None,
+                       untrained_network: bool = False) -> Path:
     """Write the activations of a trained network over one split of a dataset.
 
     Parameters
@@ -214,6 +235,14 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
     lstm_cell : bool
         Also write ``lstm_cell`` (n, T, hidden): the LSTM's cell state c_t after every step, beside its hidden
         state ``lstm``, so that gridstats can score it (``gridstats score --key lstm_cell``).
+    window_steps : int or None
+        K: cut every trajectory into its T // K consecutive windows of K steps, each started from the true pose
+        before it (:func:`slgcm.data.inputs.tile_windows`), and write them as n·(T // K) trajectories of K steps,
+        with the constant key ``window_steps``. How a network trained with ``data.window_steps=K`` is scored in
+        the setting it learned; None (default): whole trajectories.
+    untrained_network : bool
+        Export the network before training instead (:func:`untrained`): the untrained-network null for an export
+        setting the step-0 snapshot of ``slgcm-train`` does not cover (``--window-steps``).
 
     Returns
     -------
@@ -221,24 +250,32 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
         The file written (renamed from a temporary name only once complete).
     """
     loaded = ckpt if isinstance(ckpt, Loaded) else load_checkpoint(ckpt)
+    if untrained_network:
+        loaded = untrained(loaded)
     manifest = read_manifest(data)
     check_compatible(loaded, manifest)
+    K = check_window_steps(window_steps, manifest.T, key="window_steps (--window-steps)")
     n = manifest.n_trajectories(split)
     if max_trajectories is not None:
         if max_trajectories < 1:
             raise ConfigError(f"expected max_trajectories >= 1, got {max_trajectories}")
         n = min(n, max_trajectories)
+    n_source, T_out = n, manifest.T
+    if K is not None:
+        n, T_out = n * (manifest.T // K), K
     if batch_size < 1:
         raise ConfigError(f"expected batch_size >= 1, got {batch_size}")
     velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")
     meta = export_meta(loaded.place, loaded.hd, manifest.extent, loaded.config, loaded.seed, loaded.global_step,
                        manifest.dt, split)
+    if K is not None:
+        meta["window_steps"] = np.int64(K)
     if target_null is not None:
         if Path(target_null).resolve() == Path(out).resolve():
             raise ConfigError(f"expected a target-null file other than the export itself, got {target_null}")
         if not 0 <= int(null_seed) < 2**63:
             raise ConfigError(f"expected a null seed (--null-seed) in [0, 2^63), got {null_seed}")
-    shapes = export_shapes(loaded.net, manifest.T, lstm_cell=lstm_cell)
+    shapes = export_shapes(loaded.net, T_out, lstm_cell=lstm_cell)
     with contextlib.ExitStack() as stack:
         writer = stack.enter_context(open_writer(out, n, shapes, meta))
         null_writer, weights = None, None
@@ -247,8 +284,10 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
             null_meta = dict(meta, null="target_mixture", null_seed=np.int64(null_seed))
             null_writer = stack.enter_context(open_writer(target_null, n, null_shapes, null_meta))
             weights = mixture_weights(loaded.place.n_cells, shapes["activations"][-1], null_seed)
-        for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=n,
+        for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=n_source,
                                 velocity_field=velocity_field, verify=verify):
+            if K is not None:
+                block = tile_windows(block, K)
             arrays = run_network(loaded.net, loaded.place, loaded.hd, block, loaded.decode_k, lstm_cell=lstm_cell)
             writer.write(arrays)
             if null_writer is not None:
