@@ -100,3 +100,16 @@ def test_bad_window_steps_gives_one_line_and_exit_2(trained, dataset_parquet, tm
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert p.stderr.strip().count("\n") == 0 and f"1..{T}" in p.stderr, p.stderr
     assert not (tmp_path / "a.h5").exists()
+
+
+def test_eval_of_a_network_trained_on_windows_counts_beyond_training_from_k(trained, dataset_parquet):
+    import dataclasses
+
+    from slgcm.outputs.evaluate import evaluate
+
+    loaded = load_checkpoint(trained)
+    windowed = dataclasses.replace(loaded, config={**loaded.config, "data": {**loaded.config["data"], "window_steps": 5}})
+    res = evaluate(windowed, dataset_parquet)
+    assert res.trained_T == 5 and len(res.pos_err_cm) == T
+    assert res.summary()["pos_err_cm"] == pytest.approx(res.pos_err_cm[:5].mean())
+    assert evaluate(loaded, dataset_parquet).trained_T == T
