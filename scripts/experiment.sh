@@ -10,8 +10,8 @@
 #   SHUFFLES  circular-shift shuffles per unit for the null thresholds (default 20)
 #   BIN       directory holding the console scripts (default: the one of `slgcm-train` on PATH)
 #   TRAIN     0: skip the train stage and score RUN_DIR's checkpoint as it is (a job of scripts/search.sh)
-#   WINDOW_STEPS  K: export and score K-step windows (slgcm-export --window-steps), for a network trained on them;
-#             the untrained-network null is then exported the same way (--untrained) instead of the step-0 snapshot
+#   WINDOW_STEPS  K: export and score the K-step windows of the trajectories (slgcm-export --window-steps) into
+#             acts-wK.h5 and report-wK/; the untrained-network null is then exported the same way (--untrained)
 set -euo pipefail
 
 if [[ $# -lt 2 || "$1" == -h || "$1" == --help ]]; then
@@ -66,41 +66,42 @@ fi
 
 # The target null (random mixtures of the place-cell targets at the same positions) is written beside the export:
 # with centre-surround targets such mixtures alone score high on gridness (docs/results.md).
-window=()
-[[ -n "$WINDOW_STEPS" ]] && window=(--window-steps "$WINDOW_STEPS")
+window=() suffix=
+[[ -n "$WINDOW_STEPS" ]] && window=(--window-steps "$WINDOW_STEPS") suffix=-w$WINDOW_STEPS
+acts=$run/acts$suffix.h5 target_null=$run/target_null$suffix.h5 report=$run/report$suffix
 untrained=$run/snapshots/step_00000000.npz
-if newer "$ckpt" "$run/acts.h5" || [[ ! -f "$run/target_null.h5" ]]; then
+[[ -n "$WINDOW_STEPS" ]] && untrained=$run/untrained$suffix.h5
+if newer "$ckpt" "$acts" || [[ ! -f "$target_null" ]] || [[ -n "$WINDOW_STEPS" && ! -f "$untrained" ]]; then
   say "export"
-  run "$BIN/slgcm-export" "$ckpt" --data "$data" --split eval --max-trajectories "$N_SCORE" --out "$run/acts.h5" \
-    --target-null "$run/target_null.h5" "${window[@]}"
+  run "$BIN/slgcm-export" "$ckpt" --data "$data" --split eval --max-trajectories "$N_SCORE" --out "$acts" \
+    --target-null "$target_null" "${window[@]}"
   if [[ -n "$WINDOW_STEPS" ]]; then
     # the step-0 snapshot ran whole trajectories: the untrained network's null must see the same windows, whose
     # initial states alone carry the place code
     run "$BIN/slgcm-export" "$ckpt" --untrained --data "$data" --split eval --max-trajectories "$N_SCORE" \
-      --out "$run/untrained.h5" "${window[@]}"
+      --out "$untrained" "${window[@]}"
   fi
-else say "export: up to date ($run/acts.h5)"; fi
-[[ -n "$WINDOW_STEPS" ]] && untrained=$run/untrained.h5
+else say "export: up to date ($acts)"; fi
 
 if newer "$ckpt" "$run/eval/decoding_error.csv"; then
   say "evaluate"
   run "$BIN/slgcm-eval" "$ckpt" --data "$data" --split eval --max-trajectories "$N_SCORE" --out "$run/eval"
 else say "evaluate: up to date ($run/eval)"; fi
 
-if newer "$run/acts.h5" "$run/report/report.html"; then
+if newer "$acts" "$report/report.html"; then
   say "score and report"
   extra=()
-  for null in "$untrained" "$run/target_null.h5"; do
+  for null in "$untrained" "$target_null"; do
     [[ -f "$null" ]] && extra+=(--null "$null")
   done
   for f in "$run/eval/training_curves.png" "$run/eval/decoding_error.png"; do [[ -f "$f" ]] && extra+=(--figure "$f"); done
-  run "$BIN/gridstats" report "$run/acts.h5" --out "$run/report" --shuffles "$SHUFFLES" "${extra[@]}"
+  run "$BIN/gridstats" report "$acts" --out "$report" --shuffles "$SHUFFLES" "${extra[@]}"
 else
   say "score and report: up to date"
-  cat "$run/report/headline.txt" 2>/dev/null || true
-  echo "report: $run/report/report.html"
+  cat "$report/headline.txt" 2>/dev/null || true
+  echo "report: $report/report.html"
 fi
 if [[ ${#times[@]} -gt 0 ]]; then
   printf '\n== wall time per stage: %s\n' "$(IFS=,; echo "${times[*]}" | sed 's/,/, /g')"
-  echo "report: $run/report/report.html"
+  echo "report: $report/report.html"
 fi

@@ -1,16 +1,17 @@
 #!/usr/bin/env python
 """Print the headline numbers of finished experiment runs as one Markdown table (the tables of docs/results.md).
 
-    python scripts/results_table.py [--search] RUN_DIR [RUN_DIR ...]
+    python scripts/results_table.py [--search K] RUN_DIR [RUN_DIR ...]
 
 Each RUN_DIR is one ``scripts/experiment.sh`` run: the table reads ``report/summary.json`` (gridstats' headline),
 ``eval/decoding_error.csv`` (slgcm-eval) and the step count of ``checkpoints/last.ckpt``. A run that has not got
 as far as its report is listed with the reason instead of numbers.
 
-``--search`` (scripts/search.sh): the runs are jobs of a Hydra multirun; rows are sorted by the search's objective,
-the units in gridstats' strict grid class (above all three nulls, six clean peaks: ``classified grid``), and four
-columns follow: the six-fold share of the autocorrelogram ring (median over the units above the null, and the
-number of units above the null with a share > 0.5), the training wall time from Lightning's timer in the
+``--search K`` (scripts/search.sh): the runs are jobs of a Hydra multirun, each also scored on its K-step windows
+(``report-wK/``); rows are sorted by the search's objective, the units in gridstats' strict grid class (above all
+three nulls, six clean peaks) on those windows, and four columns follow: that objective (with the units above the
+null in brackets), the six-fold share of the autocorrelogram ring on the windows (median over the units above the
+null, and the number of those with a share > 0.5), the training wall time from Lightning's timer in the
 checkpoint, and the job's overrides from ``.hydra/overrides.yaml``.
 """
 
@@ -68,14 +69,15 @@ def row(run: Path) -> list[str]:
     ]
 
 
-SEARCH_COLUMNS = ("six-fold share (median above null; n > 0.5)", "training wall min", "overrides")
+SEARCH_COLUMNS = ("strict grid on {k}-step windows (above null)", "six-fold share on windows (median above null; n > 0.5)",
+                  "training wall min", "overrides")
 
 
-def _hexagonality(run: Path) -> str:
+def _hexagonality(report: Path) -> str:
     import numpy as np
     import pyarrow.parquet as pq
 
-    t = pq.read_table(run / "report" / "scores.parquet", columns=["score_60", "grid_threshold", "hex_share"])
+    t = pq.read_table(report / "scores.parquet", columns=["score_60", "grid_threshold", "hex_share"])
     s60, bar, share = (np.asarray(t[c], dtype=np.float64) for c in ("score_60", "grid_threshold", "hex_share"))
     above = share[s60 >= bar]
     above = above[np.isfinite(above)]
@@ -98,14 +100,17 @@ def _overrides(run: Path) -> str:
     return "`" + " ".join(o for o in keep if not o.startswith(("data.root=", "hydra."))) + "`"
 
 
-def search_row(run: Path) -> tuple[int, list[str]]:
-    """A row of the search table and its objective (-1 for a run without a report)."""
+def search_row(run: Path, window: int) -> tuple[int, list[str]]:
+    """A row of the search table and its objective: the strict grid units on ``window``-step windows (the
+    ``report-wK/`` of ``WINDOW_STEPS=K scripts/experiment.sh``), -1 for a run without that report."""
     base = row(run)
-    summary = run / "report" / "summary.json"
-    if not summary.is_file():
-        return -1, base + [""] * len(SEARCH_COLUMNS)
-    objective = int(json.loads(summary.read_text())["n_grid"])
-    return objective, base + [_hexagonality(run), _wall_min(run), _overrides(run)]
+    report = run / f"report-w{window}"
+    if not (report / "summary.json").is_file():
+        return -1, base + ["not scored on windows", "", "", _overrides(run)]
+    s = json.loads((report / "summary.json").read_text())
+    objective = int(s["n_grid"])
+    return objective, base + [f"**{objective}** ({s['n_above_null_grid']})", _hexagonality(report), _wall_min(run),
+                              _overrides(run)]
 
 
 def main(argv: list[str]) -> int:
@@ -113,17 +118,22 @@ def main(argv: list[str]) -> int:
         print(__doc__.strip())
         return 2
     search = argv[0] == "--search"
+    window = 0
     if search:
-        argv = argv[1:]
+        if len(argv) < 2 or not argv[1].isdigit() or int(argv[1]) < 1:
+            print(f"results_table: error: expected --search K (the window, in steps, of the objective), got "
+                  f"{' '.join(argv[:2])}", file=sys.stderr)
+            return 2
+        window, argv = int(argv[1]), argv[2:]
     missing = [a for a in argv if not Path(a).is_dir()]
     if missing:
         print(f"results_table: error: expected run directories, got {', '.join(missing)}", file=sys.stderr)
         return 2
-    columns = COLUMNS + SEARCH_COLUMNS if search else COLUMNS
+    columns = COLUMNS + tuple(c.format(k=window) for c in SEARCH_COLUMNS) if search else COLUMNS
     print("| " + " | ".join(columns) + " |")
     print("|" + "---|" * len(columns))
     if search:
-        rows = sorted((search_row(Path(a)) for a in argv), key=lambda r: -r[0])  # stable: ties keep their order
+        rows = sorted((search_row(Path(a), window) for a in argv), key=lambda r: -r[0])  # stable: ties keep their order
         for _, cells in rows:
             print("| " + " | ".join(cells) + " |")
         return 0

@@ -1,5 +1,6 @@
-"""scripts/search.sh: a Hydra multirun over configs/lever/, every job scored by experiment.sh (windowed jobs on
-their windows, against an untrained network exported the same way), and one table sorted by the objective."""
+"""scripts/search.sh: a Hydra multirun over configs/lever/, every job scored by experiment.sh on whole trajectories
+and on their 20-step windows (against an untrained network exported the same way), and one table sorted by the
+objective (the strict grid units on the windows)."""
 
 import json
 import os
@@ -31,20 +32,21 @@ def sweep(tmp_path_factory):
     return {"out": out, "stdout": p.stdout}
 
 
-def test_each_lever_is_a_job_and_windowed_jobs_are_scored_on_their_windows(sweep):
+def test_each_job_is_scored_on_whole_trajectories_and_on_their_windows(sweep):
     out = sweep["out"]
     assert sorted(d.name for d in out.iterdir() if d.is_dir()) == ["fast-s0", "windows-s0"]
-    with h5py.File(out / "windows-s0" / "acts.h5") as f:
-        # 4 trajectories of 40 steps as 2 windows of 20 each
-        assert f["activations"].shape[:2] == (8, 20) and int(f["window_steps"][()]) == 20
-    with h5py.File(out / "windows-s0" / "untrained.h5") as f:
-        assert f["activations"].shape[:2] == (8, 20) and int(f["global_step"][()]) == 0
-    with h5py.File(out / "fast-s0" / "acts.h5") as f:
-        assert f["activations"].shape[:2] == (4, 40) and "window_steps" not in f
-    s = json.loads((out / "windows-s0" / "report" / "summary.json").read_text())
-    assert [Path(f).name for f in s["null_files"]] == ["untrained.h5", "target_null.h5"]
-    s = json.loads((out / "fast-s0" / "report" / "summary.json").read_text())
-    assert [Path(f).name for f in s["null_files"]] == ["step_00000000.npz", "target_null.h5"]
+    for job in ("fast-s0", "windows-s0"):
+        with h5py.File(out / job / "acts-w20.h5") as f:
+            # 4 trajectories of 40 steps as 2 windows of 20 each
+            assert f["activations"].shape[:2] == (8, 20) and int(f["window_steps"][()]) == 20
+        with h5py.File(out / job / "untrained-w20.h5") as f:
+            assert f["activations"].shape[:2] == (8, 20) and int(f["global_step"][()]) == 0
+        with h5py.File(out / job / "acts.h5") as f:
+            assert f["activations"].shape[:2] == (4, 40) and "window_steps" not in f
+        s = json.loads((out / job / "report-w20" / "summary.json").read_text())
+        assert [Path(f).name for f in s["null_files"]] == ["untrained-w20.h5", "target_null-w20.h5"]
+        s = json.loads((out / job / "report" / "summary.json").read_text())
+        assert [Path(f).name for f in s["null_files"]] == ["step_00000000.npz", "target_null.h5"]
     assert "train: skipped (TRAIN=0" in sweep["stdout"]
 
 
@@ -52,14 +54,16 @@ def test_the_table_is_sorted_by_the_objective_and_names_each_job_s_overrides(swe
     lines = (sweep["out"] / "table.md").read_text().strip().splitlines()
     assert lines[0].startswith("| run | steps |") and "overrides" in lines[0] and len(lines) == 4
     rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:]]
-    objective = [int(r[5]) for r in rows]
+    objective = [int(r[10].split()[0].strip("*")) for r in rows]
     assert objective == sorted(objective, reverse=True)
     by_name = {r[0]: r for r in rows}
     assert set(by_name) == {"fast-s0", "windows-s0"} and by_name["fast-s0"][1] == "6"
     for name, r in by_name.items():
         assert f"lever={name[:-3]}" in r[-1] and "experiment=smoke" in r[-1] and "data.root" not in r[-1]
-        n_grid = json.loads((sweep["out"] / name / "report" / "summary.json").read_text())["n_grid"]
-        assert int(r[5]) == n_grid
+        whole = json.loads((sweep["out"] / name / "report" / "summary.json").read_text())
+        windows = json.loads((sweep["out"] / name / "report-w20" / "summary.json").read_text())
+        assert int(r[5]) == whole["n_grid"]
+        assert r[10] == f"**{windows['n_grid']}** ({windows['n_above_null_grid']})"
 
 
 def test_train_0_without_a_checkpoint_is_one_line(tmp_path, sweep):
