@@ -34,5 +34,5 @@ hydra:
     subdir: ${hydra:runtime.choices.lever}-s${seed}
   sweeper:
     params:
-      lever: fast,relu_bottleneck,relu_lstm,windows,allocentric,recurrent_l2,activity_l2,sigma_020,sigma_025,sigma_035,bottleneck_512,nonneg_windows,banino_lstm,reference
+      lever: fast,relu_bottleneck,relu_lstm,windows,allocentric,recurrent_l2,activity_l2,sigma_020,sigma_025,sigma_035,bottleneck_512,nonneg_windows,banino_lstm,reference,windows_allocentric
       seed: "0"

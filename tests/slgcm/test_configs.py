@@ -160,3 +160,39 @@ def test_the_preset_table_in_the_docs_lists_every_option_each_preset_sets():
         want += sum(1 for d in raw.pop("defaults", []) if isinstance(d, dict)) + leaves(raw)
     assert len(rows) == want
     assert ["| ", "", "`cells.place.sigma_m`", "`0.3` |"] in rows  # fast's σ, 0.30 m in the 6.4 m arena
+
+
+LEVERS = sorted(p.stem for p in (config_dir() / "lever").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("lever", LEVERS)
+def test_every_lever_composes_on_fast_and_changes_what_it_says(compose_cfg, dataset_parquet, lever):
+    """Each lever of the search (configs/lever/) builds on fast; `fast` changes nothing, the others something."""
+    from omegaconf import OmegaConf
+
+    base = compose_cfg("experiment=fast", f"data.root={dataset_parquet}")
+    cfg = compose_cfg("experiment=fast", f"lever={lever}", f"data.root={dataset_parquet}")
+    dm = instantiate(cfg.data)
+    module = build_module(cfg, dm.extent)
+    assert module.net.bottleneck.out_features == cfg.model.net.bottleneck_size
+    changed = OmegaConf.to_container(base, resolve=True) != OmegaConf.to_container(cfg, resolve=True)
+    assert changed == (lever != "fast")
+    if "windows" in lever or lever == "reference":
+        assert cfg.data.window_steps == 20
+    if lever.startswith("sigma_"):
+        sigma = int(lever[-3:]) / 100
+        # about 1.5 place-cell centres per sigma^2 over the 6.4 m arena
+        assert cfg.cells.place.sigma_m == sigma and abs(cfg.cells.place.n_cells * sigma**2 / 6.4**2 - 1.5) < 0.01
+
+
+def test_the_search_sweeps_every_lever_once_on_equal_wall_time(compose_cfg, dataset_parquet):
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra import compose, initialize_config_dir
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=["hparams_search=hex", "experiment=fast"], return_hydra_config=True)
+    GlobalHydra.instance().clear()
+    swept = cfg.hydra.sweeper.params.lever.split(",")
+    assert sorted(swept) == LEVERS and len(swept) == len(set(swept))
+    assert cfg.trainer.max_time == "00:00:08:00" and cfg.hydra.launcher._target_.endswith("JoblibLauncher")
