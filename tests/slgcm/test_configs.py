@@ -186,8 +186,8 @@ def test_every_lever_composes_on_fast_and_changes_what_it_says(compose_cfg, data
 
 
 def test_the_search_sweeps_every_lever_once_on_equal_wall_time(compose_cfg, dataset_parquet):
-    from hydra.core.global_hydra import GlobalHydra
     from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
 
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
