@@ -15,7 +15,7 @@ TEST_WORKERS ?= 2
 .PHONY: setup test faults typecheck demo reproduce lint bench clean help
 
 help:
-	@echo "make demo   - set up and run the main job: physics dataset -> train (fast) -> export -> score -> report"
+	@echo "make demo   - set up and run the main job: physics dataset -> train (hex) -> export -> score -> report"
 	@echo "make reproduce - the full study at paper scale (datasets of 100k trajectories; paper and fast presets)"
 	@echo "make test   - set up and run the whole test suite (the fault-injection tests included)"
 	@echo "make faults - only the fault-injection tests (docs/faults.md)"
@@ -41,12 +41,15 @@ test: setup typecheck
 faults: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m faults
 
-# The main job, resumable (a rerun reuses the dataset, the checkpoint and the scores): 8,000 physics trajectories,
-# the fast preset for 16k steps (at most 10 minutes), then export, evaluation and the gridstats report.
+# The main job, resumable (a rerun reuses the dataset, the checkpoint and the scores): 3,200 physics trajectories,
+# the hex preset (fast on 20-step windows) for 6,000 steps, then export, evaluation and the gridstats report on the
+# 20-step windows of the eval trajectories. Every stage is bounded by a count, not a clock, so the same seed gives the
+# same result on any host; sized to end within 15 minutes on a host twice as slow as the one measured
+# (docs/results.md, the demo). Each stage's wall time is printed at the end.
 demo: setup
-	trajgen generate --out $(DEMO_DIR) --backend physics --shards 16 --per-shard 500 --workers 2 --seed 0 \
+	trajgen generate --out $(DEMO_DIR) --backend physics --shards 16 --per-shard 200 --workers 2 --seed 0 \
 		--name husky-physics-demo
-	scripts/experiment.sh $(DEMO_DIR) $(DEMO_RUN) experiment=demo seed=0
+	WINDOW_STEPS=20 scripts/experiment.sh $(DEMO_DIR) $(DEMO_RUN) experiment=demo seed=0
 
 # The study at paper scale (docs/results.md): both 100k-trajectory datasets, the fast preset on each (3 seeds),
 # and the paper preset on the physics data. Every stage skips what is already there; run times: docs/results.md.

@@ -17,7 +17,7 @@ PRESETS = ROOT / "configs" / "experiment"
 DOC = ROOT / "docs" / "slgcm.md"
 BEGIN, END = "<!-- preset-options:begin (scripts/preset_options.py) -->", "<!-- preset-options:end -->"
 #: the order presets are listed in: the tests' preset first, then the recipes, then the references
-ORDER = ("smoke", "fast", "fast_hd", "demo", "fast_gaussian", "banino", "paper")
+ORDER = ("smoke", "fast", "hex", "fast_hd", "demo", "fast_gaussian", "banino", "paper")
 
 
 def _flat(node: object, prefix: str = "") -> list[tuple[str, object]]:

@@ -12,7 +12,7 @@ from slgcm.model.optim import TFRMSProp
 from slgcm.training.build import build_module
 from slgcm.training.train import config_dir, train
 
-PRESETS = ["smoke", "fast", "fast_hd", "fast_gaussian", "demo", "paper", "banino"]
+PRESETS = ["smoke", "fast", "hex", "fast_hd", "fast_gaussian", "demo", "paper", "banino"]
 
 
 def test_config_dir_is_the_repository_configs():
@@ -68,8 +68,17 @@ def test_fast_presets_are_the_measured_recipes(compose_cfg, dataset_parquet):
     assert gauss.place.targets == "softmax" and gauss.place.n_cells == 256
     assert gauss.place.sigma_m == pytest.approx(0.01 * 2.0 / 2.2)
     assert (gauss.hd_loss_weight, gauss.net.dropout.p) == (1.0, 0.5)
-    demo = compose_cfg("experiment=demo")
-    assert demo.cells.place.targets == "dos" and demo.model.hd_loss_weight == 0.0  # the demo trains `fast`
+    # hex: fast on 20-step windows, 50 per batch; nothing else differs. The demo trains hex for a fixed step count
+    hex_cfg = compose_cfg("experiment=hex", f"data.root={dataset_parquet}")
+    assert (hex_cfg.data.window_steps, hex_cfg.data.batch_size, hex_cfg.data.velocity_input) == (20, 50, "egocentric")
+    demo = compose_cfg("experiment=demo", f"data.root={dataset_parquet}")
+    assert (demo.trainer.max_steps, demo.data.window_steps, demo.data.batch_size) == (6000, 20, 50)
+    hex_cfg.data.window_steps, hex_cfg.data.batch_size = None, 10
+    assert hex_cfg == cfg
+    for c in (demo,):
+        c.data.window_steps, c.data.batch_size = None, 10
+        c.trainer.max_steps, c.trainer.max_time, c.callbacks.activation_snapshots.every_n_steps = 20000, None, 5000
+    assert demo == cfg
     # fast_hd: fast, then the head-direction loss at 0.01 from step 20k to 30k; nothing else differs
     hd_cfg = compose_cfg("experiment=fast_hd", f"data.root={dataset_parquet}")
     hd_module = build_module(hd_cfg, [[-1, 1], [-1, 1]])
