@@ -95,3 +95,22 @@ def test_max_area_is_a_fraction_of_the_map():
     assert np.isnan(b["border"][1])
     _, n = gs.field_labels(maps, max_area=0.5)
     np.testing.assert_array_equal(n, [1, 0])
+
+
+def test_the_walls_are_the_edges_of_the_visited_region():
+    """A robot's centre never reaches the wall: its maps have an unvisited (NaN) rim. A field along the first
+    visited column is a border field, and the scores equal those of the map cropped to its visited region."""
+    y, x = np.mgrid[0:28, 0:28].astype(float)
+    cores = np.stack([np.exp(-x / 2.0), np.exp(-((x - 14) ** 2 + (y - 14) ** 2) / 18.0), np.exp(-(27 - y) / 3.0)])
+    padded = np.full((3, 32, 32), np.nan)
+    padded[:, 2:30, 2:30] = cores
+    a, b = gs.border_scores(padded, min_area=0.02 * 28 * 28 / 32**2), gs.border_scores(cores)
+    for k in ("border", "border_cm", "border_dm"):
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-12, equal_nan=True)
+    assert a["border_cm"][0] == 1.0 and a["border"][0] > 0.8 and a["border"][1] == -1.0 and a["border"][2] > 0.5
+    # an uneven rim (3 bins at the top, 1 at the bottom, 2 left, 1 right) crops the same way; the field
+    # fractions are of the whole map, so min_area is given in the cropped map's terms
+    uneven = np.full((3, 32, 31), np.nan)
+    uneven[:, 3:31, 2:30] = cores
+    c = gs.border_scores(uneven, min_area=0.02 * 28 * 28 / (32 * 31))
+    np.testing.assert_allclose(c["border"], b["border"], rtol=1e-12, equal_nan=True)

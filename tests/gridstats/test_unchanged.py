@@ -1,4 +1,4 @@
-"""Golden values: the scores, tables, files and messages of gridstats, recorded before the issue-14 refactor.
+"""Golden values: the scores, tables, files and messages of gridstats, recorded before the issue-14 refactor (and again for the border fix of issue 15).
 
 A fixed, seeded population (grid, border, head-direction, place, smooth, noise and degenerate units, some NaN
 positions and activations) goes through the Python API (``score``, ``shuffle_thresholds``, ``null_thresholds``,

@@ -102,7 +102,9 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
     Parameters
     ----------
     maps : (..., ny, nx) float array
-        Rate maps covering the whole arena (the map edges are the walls), NaN where unvisited.
+        Rate maps covering the whole arena, NaN where unvisited. The walls are the edges of each map's visited
+        region: its first and last visited row and column (the map edges when every bin is visited), since an
+        agent's centre never reaches the wall itself.
     threshold : float, keyword-only
         Field threshold, fraction of the peak rate (see :func:`field_labels`). Default 0.3.
     min_area : float, keyword-only
@@ -120,7 +122,8 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
         ``border`` = (C_M - d_m) / (C_M + d_m) in [-1, 1]; ``border_cm``, C_M, the largest fraction of one
         wall's visited bins covered by one field; ``border_dm``, d_m, the rate-weighted mean distance of
         the field bins to the nearest wall (from the bin centre, so an edge bin is 0.5 bin away) divided by
-        half the shorter side (in bins). NaN for maps without a field and for constant maps.
+        half the shorter side of the visited region (in bins). NaN for maps without a field and for constant
+        maps.
 
     References
     ----------
@@ -134,27 +137,37 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
     U = r.shape[0]
     kmax = int(n_fields.max()) if U else 0
     visited = np.isfinite(r)
+    # The walls are the edges of the visited region, not of the map: a robot's centre stays half its body away
+    # from a wall (0.41 m for the Husky, the outer two bins of a 32-bin map of the 6.4 m arena), so the map's
+    # outer rows and columns are never visited and no field could ever touch them.
+    rows, cols = visited.any(axis=2), visited.any(axis=1)
+    top, bottom = _first_true(rows), ny - 1 - _first_true(rows[:, ::-1])
+    left, right = _first_true(cols), nx - 1 - _first_true(cols[:, ::-1])
+    u = np.arange(U)
     cm = np.zeros(U)
     for edge_lab, edge_vis in (
-        (labels[:, 0, :], visited[:, 0, :]),
-        (labels[:, -1, :], visited[:, -1, :]),
-        (labels[:, :, 0], visited[:, :, 0]),
-        (labels[:, :, -1], visited[:, :, -1]),
+        (labels[u, top, :], visited[u, top, :]),
+        (labels[u, bottom, :], visited[u, bottom, :]),
+        (labels[u, :, left], visited[u, :, left]),
+        (labels[u, :, right], visited[u, :, right]),
     ):
         # Bins of each (unit, field) on this wall, divided by the wall's visited bins.
-        key = (np.arange(U)[:, None] * (kmax + 1) + edge_lab).ravel()
+        key = (u[:, None] * (kmax + 1) + edge_lab).ravel()
         counts = np.bincount(key, minlength=U * (kmax + 1)).reshape(U, kmax + 1)[:, 1:]
         n_wall = edge_vis.sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             cov = np.where(n_wall[:, None] > 0, counts / n_wall[:, None], 0.0)
         if kmax:
             cm = np.maximum(cm, cov.max(axis=1))
-    iy = np.arange(ny)[:, None] + 0.5
-    ix = np.arange(nx)[None, :] + 0.5
-    dist = np.minimum(np.minimum(iy, ny - iy), np.minimum(ix, nx - ix))
+    # distance of each bin centre to the nearest wall of its map's visited region (an edge bin is 0.5 bin away)
+    iy = np.arange(ny)[None, :, None] + 0.5
+    ix = np.arange(nx)[None, None, :] + 0.5
+    dist = np.minimum(np.minimum(iy - top[:, None, None], bottom[:, None, None] + 1 - iy),
+                      np.minimum(ix - left[:, None, None], right[:, None, None] + 1 - ix))
+    half = np.minimum(bottom - top + 1, right - left + 1) / 2
     w = np.where(labels > 0, np.nan_to_num(r), 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        dm = (w * dist).sum(axis=(-2, -1)) / w.sum(axis=(-2, -1)) / (min(ny, nx) / 2)
+        dm = (w * dist).sum(axis=(-2, -1)) / w.sum(axis=(-2, -1)) / half
         b = (cm - dm) / (cm + dm)
     # A flat map is one "field" over everything; its score says nothing about borders.
     with np.errstate(invalid="ignore"):
@@ -163,6 +176,11 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
     for a in (b, cm, dm):
         a[none] = np.nan
     return {"border": b.reshape(lead), "border_cm": cm.reshape(lead), "border_dm": dm.reshape(lead)}
+
+
+def _first_true(mask: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """Index of the first True along the last axis of (U, n), 0 where there is none."""
+    return np.argmax(mask, axis=-1)
 
 
 def spatial_coherence(maps: ArrayLike) -> FloatArray:
