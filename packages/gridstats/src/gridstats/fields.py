@@ -140,7 +140,7 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
     # The walls are the edges of the visited region, not of the map: a robot's centre stays half its body away
     # from a wall (0.41 m for the Husky, the outer two bins of a 32-bin map of the 6.4 m arena), so the map's
     # outer rows and columns are never visited and no field could ever touch them.
-    rows, cols = visited.any(axis=2), visited.any(axis=1)
+    rows, cols = np.asarray(visited.any(axis=2)), np.asarray(visited.any(axis=1))
     top, bottom = _first_true(rows), ny - 1 - _first_true(rows[:, ::-1])
     left, right = _first_true(cols), nx - 1 - _first_true(cols[:, ::-1])
     u = np.arange(U)
@@ -180,7 +180,7 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
 
 def _first_true(mask: NDArray[np.bool_]) -> NDArray[np.intp]:
     """Index of the first True along the last axis of (U, n), 0 where there is none."""
-    return np.argmax(mask, axis=-1)
+    return np.asarray(np.argmax(mask, axis=-1))
 
 
 def spatial_coherence(maps: ArrayLike) -> FloatArray:
