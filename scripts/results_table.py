@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 COLUMNS = (
-    "run", "steps", "top 60°", "above null (of 256)", "median spacing m (of side)", "classified grid",
+    "run", "steps", "top 60°", "above null (of the units)", "median spacing m (of side)", "classified grid",
     "border above null", "HD above null", "decoding median cm", "decoding error at t=0 / 50 / 99 cm",
 )  # fmt: skip
 

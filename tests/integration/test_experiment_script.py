@@ -25,12 +25,10 @@ def sh(*args, cwd):
 
 
 @pytest.fixture(scope="module")
-def done(tmp_path_factory):
+def done(tmp_path_factory, tiny_dataset):
     root = tmp_path_factory.mktemp("experiment")
     data = root / "data"
-    p = subprocess.run([str(BIN / "trajgen"), "generate", "--out", str(data), "--backend", "kinematic", "--shards", "4",
-                        "--per-shard", "6", "--steps", "20", "--seed", "1", "-q"], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
+    tiny_dataset(data, steps=20, seed=1)
     run = root / "run"
     first = sh(data, run, "experiment=smoke", "trainer.max_steps=10", cwd=root)
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]

@@ -18,12 +18,10 @@ pytestmark = pytest.mark.xdist_group("search_script")
 
 
 @pytest.fixture(scope="module")
-def sweep(tmp_path_factory):
+def sweep(tmp_path_factory, tiny_dataset):
     root = tmp_path_factory.mktemp("search")
     data = root / "data"
-    p = subprocess.run([str(BIN / "trajgen"), "generate", "--out", str(data), "--backend", "kinematic", "--shards", "4",
-                        "--per-shard", "6", "--steps", "40", "--seed", "2", "-q"], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
+    tiny_dataset(data, steps=40, seed=2)
     out = root / "sweep"
     p = subprocess.run([str(ROOT / "scripts" / "search.sh"), str(data), "experiment=smoke", "lever=fast,windows",
                         "trainer.max_steps=6", "data.batch_size=4", "hydra/launcher=basic",
