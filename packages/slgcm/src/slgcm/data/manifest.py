@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from slgcm.errors import DatasetError
+from slgcm.model.geometry import Geometry, GeometryError, parse_geometry
 
 __all__ = ["SUPPORTED_SCHEMA_VERSIONS", "TRAINING_FIELDS", "Manifest", "ShardInfo", "read_manifest"]
 
@@ -65,6 +66,9 @@ class Manifest:
         Field name to ``{"dtype", "shape"}``.
     shards : tuple of ShardInfo
         Every shard, in manifest order.
+    geometry : Geometry or None
+        The arena's walls and free area (``datasets/FORMAT.md``, "Arena geometry"); None when the manifest has no
+        ``geometry`` block (datasets made before it), and then the arena is the rectangle ``extent``.
     """
 
     root: Path
@@ -74,6 +78,7 @@ class Manifest:
     extent: np.ndarray
     fields: dict
     shards: tuple[ShardInfo, ...]
+    geometry: Geometry | None = None
 
     @property
     def side_m(self) -> float:
@@ -111,7 +116,8 @@ def read_manifest(root: str | Path) -> Manifest:
     ------
     DatasetError
         When the directory or manifest is missing (the dataset is incomplete until the manifest is written), when
-        ``schema_version`` is not one this reader knows, or when a required key is absent.
+        ``schema_version`` is not one this reader knows, when a required key is absent, or when the optional
+        ``geometry`` block is malformed (:func:`slgcm.model.geometry.parse_geometry`).
     """
     root = Path(root).expanduser().resolve()
     path = root / "manifest.json"
@@ -190,4 +196,11 @@ def _parse_manifest(root: Path, raw: dict) -> Manifest:
             raise _Malformed(f"shards[{i}] with a string 'split', 'path' and 'sha256', got {str(s)[:80]}")
         shards.append(ShardInfo(split=split, index=_number(s, "index", int, positive=False), path=root / rel,
                                 n_trajectories=_number(s, "n_trajectories", int, positive=False), sha256=sha))
-    return Manifest(root=root, raw=raw, T=T, dt=dt, extent=extent, fields=fields, shards=tuple(shards))
+    geometry = None
+    if raw.get("geometry") is not None:  # null is read as absent, as a writer with no geometry may put it
+        try:
+            geometry = parse_geometry(raw["geometry"], arena_extent=extent)
+        except GeometryError as exc:
+            raise _Malformed(str(exc)) from None
+    return Manifest(root=root, raw=raw, T=T, dt=dt, extent=extent, fields=fields, shards=tuple(shards),
+                    geometry=geometry)

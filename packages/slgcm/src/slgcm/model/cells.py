@@ -14,6 +14,7 @@ import torch
 from torch import nn
 
 from slgcm.errors import ConfigError
+from slgcm.model.geometry import Geometry, GeometryError, geometry_from_json, parse_geometry
 from slgcm.model.softmax import softmax
 
 __all__ = ["PlaceCells", "HeadDirectionCells", "TARGET_TYPES"]
@@ -28,7 +29,7 @@ def _rng(seed: int, key: int) -> np.random.Generator:
 
 
 class PlaceCells(nn.Module):
-    """Place-cell ensemble with centres uniform over the arena.
+    """Place-cell ensemble with centres uniform over the arena (its free area, when it has a geometry).
 
     Parameters
     ----------
@@ -51,6 +52,11 @@ class PlaceCells(nn.Module):
     sigma_ref_side_m : float or None
         When set, σ is given for an arena of this side and is scaled by ``side / sigma_ref_side_m`` (e.g. the
         DeepMind σ = 0.01 m for a 2.2 m box).
+    geometry : str, dict or None
+        The dataset manifest's ``geometry`` block (its JSON string, as it travels through the config and the
+        checkpoint): the centres are then uniform over the free area, inside the boundary and outside every hole,
+        drawn by rejection from ``extent`` (:meth:`slgcm.model.geometry.Geometry.sample`). None: uniform over the
+        ``extent`` rectangle, the draw of every run before geometries (bit for bit).
 
     Notes
     -----
@@ -61,7 +67,8 @@ class PlaceCells(nn.Module):
     extent: torch.Tensor  # (2, 2) float32, metres: [[xmin, xmax], [ymin, ymax]] (a buffer)
 
     def __init__(self, n_cells: int, sigma_m: float, extent, seed: int, targets: str = "softmax",
-                 surround_scale: float = 2.0, sigma_ref_side_m: float | None = None):
+                 surround_scale: float = 2.0, sigma_ref_side_m: float | None = None,
+                 geometry: str | dict | Geometry | None = None):
         super().__init__()
         rng = _rng(seed, 0)
         if targets not in TARGET_TYPES:
@@ -72,8 +79,22 @@ class PlaceCells(nn.Module):
         side = float(max(extent[:, 1] - extent[:, 0]))
         self.sigma_m = float(sigma_m) * (side / sigma_ref_side_m if sigma_ref_side_m else 1.0)
         self.n_cells, self.targets, self.surround_scale, self.seed = n_cells, targets, surround_scale, int(seed)
-        u = rng.uniform(size=(n_cells, 2))
-        centres = extent[:, 0] + u * (extent[:, 1] - extent[:, 0])
+        self.geometry: Geometry | None = None
+        if geometry is None:
+            # the draw checkpoints and golden losses depend on: keep it exactly as it is
+            u = rng.uniform(size=(n_cells, 2))
+            centres = extent[:, 0] + u * (extent[:, 1] - extent[:, 0])
+        else:
+            try:
+                if isinstance(geometry, str):
+                    geometry = geometry_from_json(geometry, extent)
+                self.geometry = geometry if isinstance(geometry, Geometry) else parse_geometry(geometry, extent)
+                # proposals over the same box and from the same stream as above: a square arena's geometry gives
+                # the centres it gave without one
+                centres = self.geometry.sample(n_cells, rng, box=extent)
+            except GeometryError as exc:
+                raise ConfigError(f"expected {exc}; the place cells' arena geometry comes from the dataset "
+                                  "manifest (or the checkpoint)") from None
         self.register_buffer("centres", torch.as_tensor(centres, dtype=torch.float32))
         self.register_buffer("extent", torch.as_tensor(extent, dtype=torch.float32))
         if targets == "dos":
@@ -86,6 +107,11 @@ class PlaceCells(nn.Module):
         g = torch.linspace(0.0, 1.0, 24)
         lo, hi = self.extent[:, 0], self.extent[:, 1]
         probe = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2) * (hi - lo) + lo
+        if self.geometry is not None:
+            # only where the robot can be: the corners outside a circle are far from every centre, where the
+            # difference of softmaxes vanishes although no target is ever computed there
+            free = torch.as_tensor(self.geometry.contains(probe.double().numpy()))
+            probe = probe[free] if bool(free.any()) else probe
         mass = self._centre_minus_surround(self._log_gauss(probe)).sum(-1).min()
         if not mass >= 0.01:
             wide = 0.5 * side / np.sqrt(self.n_cells)  # half the centre spacing

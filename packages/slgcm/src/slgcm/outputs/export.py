@@ -17,6 +17,7 @@ from slgcm.data.manifest import Manifest, read_manifest
 from slgcm.data.shards import iter_shard_blocks
 from slgcm.errors import ConfigError
 from slgcm.model.cells import HeadDirectionCells, PlaceCells
+from slgcm.model.geometry import Geometry
 from slgcm.model.network import GridCellNet
 from slgcm.model.softmax import softmax
 from slgcm.outputs.writers import open_writer
@@ -127,8 +128,12 @@ def export_shapes(net: GridCellNet, T: int, *, lstm_cell: bool = False) -> dict[
 
 def export_meta(place: PlaceCells, hd: HeadDirectionCells, extent, config: dict, seed, step: int, dt: float,
                 split: str) -> dict:
-    """Constant keys of an export: arena, cell tunings, configuration and provenance."""
-    return {
+    """Constant keys of an export: arena, cell tunings, configuration and provenance.
+
+    ``geometry`` (the JSON of the dataset's geometry block) is the place cells' own, which export has checked to be
+    the dataset's (:func:`check_compatible`); it is left out when the arena is only the rectangle ``extent``.
+    """
+    meta = {
         "extent": np.asarray(extent, dtype=np.float64).reshape(2, 2),
         "place_cell_centres": place.centres.cpu().numpy().astype(np.float64),
         "place_cell_sigma_m": np.float64(place.sigma_m),
@@ -140,6 +145,9 @@ def export_meta(place: PlaceCells, hd: HeadDirectionCells, extent, config: dict,
         "dt": np.float64(dt),
         "split": split,
     }
+    if place.geometry is not None:
+        meta["geometry"] = place.geometry.to_json()
+    return meta
 
 
 def iter_split(manifest: Manifest, split: str, fields=EXPORT_FIELDS, block_rows: int = 500,
@@ -183,7 +191,7 @@ def untrained(loaded: Loaded) -> Loaded:
 
 
 def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
-    """Refuse a dataset whose step duration or arena differs from the training data's.
+    """Refuse a dataset whose step duration, arena or arena geometry differs from the training data's.
 
     The network integrates per step: at another ``dt`` the same speeds mean other displacements, and place cells
     cover the training arena only, so the decoded positions would be silently wrong. Longer trajectories (another
@@ -202,6 +210,22 @@ def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
     if extent is not None and not np.allclose(np.asarray(extent, np.float64), manifest.extent, atol=1e-6):
         raise ConfigError(f"expected the training arena {np.asarray(extent).tolist()} (m), got "
                           f"{manifest.extent.tolist()} in {manifest.root}; the place cells only cover the training arena")
+    # The free areas, a missing geometry read as the rectangle `extent` (a square dataset written with a geometry
+    # block matches a network trained before there were any). Compared even without the `dataset` provenance: the
+    # place cells carry their own.
+    place = loaded.place
+    trained_area = place.geometry or Geometry.rectangle(place.extent.double().numpy())
+    data_area = manifest.geometry or Geometry.rectangle(manifest.extent)
+    if not trained_area.same_free_area(data_area):
+        raise ConfigError(f"expected the training arena's geometry ({_describe(trained_area)}), got "
+                          f"{_describe(data_area)} in {manifest.root}; the place cells only cover the free area "
+                          "they were trained on")
+
+
+def _describe(g: Geometry) -> str:
+    shape = g.shape or "polygon"
+    holes = f", {len(g.holes)} hole{'s' * (len(g.holes) != 1)}" if g.holes else ""
+    return f"{shape} of {len(g.boundary)} vertices in {np.round(g.extent, 3).tolist()} m{holes}"
 
 
 def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | Path, split: str = "eval",

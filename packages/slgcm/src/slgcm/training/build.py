@@ -58,8 +58,12 @@ def velocity_input(cfg) -> str:
     return str(data.get("velocity_input") or "egocentric")
 
 
-def build_parts(cfg, extent) -> tuple[PlaceCells, HeadDirectionCells, GridCellNet]:
+def build_parts(cfg, extent, geometry: str | None = None) -> tuple[PlaceCells, HeadDirectionCells, GridCellNet]:
     """Place cells over ``extent`` ((2, 2) metres), head-direction cells and the network sized to them.
+
+    ``geometry`` is the JSON of the dataset's ``geometry`` block (:meth:`slgcm.model.geometry.Geometry.to_json`), as
+    the manifest gives it at training and the checkpoint's ``slgcm`` section at export: the place cells then fill
+    the arena's free area. It is passed only when there is one, so that a run without it builds what it always did.
 
     The network's ``input_size`` is that of ``data.velocity_input`` (3, 2 or 5; :mod:`slgcm.data.inputs`),
     whatever ``model.net.input_size`` says, and the mode is kept on the network as ``net.velocity_input`` so that
@@ -67,7 +71,8 @@ def build_parts(cfg, extent) -> tuple[PlaceCells, HeadDirectionCells, GridCellNe
     """
     cfg = _cfg(cfg)
     extent = np.asarray(extent, dtype=np.float64).tolist()
-    place = instantiate(cfg.cells.place, extent=extent)
+    arena = {"extent": extent} if geometry is None else {"extent": extent, "geometry": geometry}
+    place = instantiate(cfg.cells.place, **arena)
     hd = instantiate(cfg.cells.head_direction)
     mode = velocity_input(cfg)
     net = instantiate(cfg.model.net, n_place=place.n_cells, n_hd=hd.n_cells, input_size=input_size(mode))
@@ -75,10 +80,11 @@ def build_parts(cfg, extent) -> tuple[PlaceCells, HeadDirectionCells, GridCellNe
     return place, hd, net
 
 
-def build_module(cfg, extent, run_config: dict | None = None):
-    """The :class:`~slgcm.training.module.GridCellModule` of a run, with its optimiser and schedule as partials."""
+def build_module(cfg, extent, run_config: dict | None = None, geometry: str | None = None):
+    """The :class:`~slgcm.training.module.GridCellModule` of a run, with its optimiser and schedule as partials
+    (``geometry``: see :func:`build_parts`)."""
     cfg = _cfg(cfg)
-    place, hd, net = build_parts(cfg, extent)
+    place, hd, net = build_parts(cfg, extent, geometry)
     optimizer = instantiate(cfg.optim)
     scheduler = instantiate(cfg.scheduler) if cfg.get("scheduler") else None
     module_cfg = OmegaConf.masked_copy(cfg.model, [k for k in cfg.model if k != "net"])
@@ -127,7 +133,8 @@ def load_checkpoint(path: str | Path) -> Loaded:
         raise CheckpointError(f"expected a checkpoint written by slgcm-train, got {path} without an 'slgcm' section")
     cfg = current_targets(meta["config"])
     try:
-        place, hd, net = build_parts(cfg, meta["extent"])
+        # checkpoints of datasets without a geometry (and from before geometries) have no "geometry"
+        place, hd, net = build_parts(cfg, meta["extent"], meta.get("geometry"))
         state = ckpt["state_dict"]
         for prefix, mod in (("net.", net), ("place.", place), ("hd.", hd)):
             mod.load_state_dict({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)})

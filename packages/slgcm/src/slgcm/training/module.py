@@ -263,6 +263,9 @@ class GridCellModule(L.LightningModule):
             # Random streams, so that ckpt_path=... continues with the dropout masks the run would have drawn.
             "rng": {"dropout": self.net.dropout.rng_state(), "torch": torch.get_rng_state()},
         }
+        if self.place.geometry is not None:
+            # the arena's free area, so that export rebuilds the same place cells from the checkpoint alone
+            checkpoint["slgcm"]["geometry"] = self.place.geometry.to_json()
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         rng = (checkpoint.get("slgcm") or {}).get("rng")

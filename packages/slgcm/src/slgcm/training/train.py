@@ -171,7 +171,8 @@ def train(cfg: DictConfig) -> float | None:
                              "dataset_version": m.raw.get("dataset_version"), "extent": m.extent.tolist()}
     # the network's input size follows data.velocity_input (training/build.py); the stored config says what was built
     run_config["model"]["net"]["input_size"] = input_size(datamodule.velocity_input)
-    module = build_module(cfg, datamodule.extent, run_config=run_config)
+    geometry = m.geometry.to_json() if m.geometry is not None else None
+    module = build_module(cfg, datamodule.extent, run_config=run_config, geometry=geometry)
     _check_optimiser(module)
     callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
