@@ -49,7 +49,7 @@ def test_generate_info_validate_card(dataset):
         (["--set", "n_shards=2.5"], "n_shards: expected an integer, got 2.5"),
         (["--set", "per_shard=1e3"], "per_shard: expected an integer, got 1000.0"),
         (["--set", "env.dt_s=abc"], "dt_s: expected a number, got 'abc'"),
-        (["--set", "env.arena={}"], "arena: expected a section"),
+        (["--set", "env.arena=3"], "arena: expected a section"),
         (["--dt", "inf"], "dt_s: expected a finite number, got inf"),
         (["--speed", "nan"], "forward_speed_mps: expected a finite number, got nan"),
         (["--set", "seed=true"], "seed: expected an integer, got True"),

@@ -35,24 +35,102 @@ def action_to_cmd_ang(action: int | np.ndarray) -> float | np.ndarray:
     return -2.25 + 0.75 * action
 
 
+ArenaShape = Literal["square", "rectangle", "circle", "polygon"]
+ObstacleKind = Literal["box", "cylinder"]
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class InnerWallConfig:
+    """A straight wall inside the arena: a box from ``start`` to ``end`` (m), ``thickness_m`` thick."""
+
+    start: Point = (0.0, 0.0)  # one end of the wall's centre line (m)
+    end: Point = (1.0, 0.0)  # the other end (m)
+    thickness_m: float = 0.1
+
+    def __post_init__(self) -> None:
+        _check_types(self)
+        _positive(self, "thickness_m")
+        if math.dist(self.start, self.end) <= 0:
+            raise ConfigError(f"inner wall: expected two different ends, got start = end = {list(self.start)}")
+
+
+@dataclass(frozen=True)
+class ObstacleConfig:
+    """A box (``size_m`` = length along the yawed x axis, width) or a cylinder (``radius_m``) standing at ``centre``."""
+
+    kind: ObstacleKind = "box"
+    centre: Point = (0.0, 0.0)  # (m)
+    size_m: Point = (0.5, 0.5)  # box length and width (m); unused for a cylinder
+    radius_m: float = 0.25  # cylinder radius (m); unused for a box
+    yaw_rad: float = 0.0  # box orientation, counter-clockwise from +x
+
+    def __post_init__(self) -> None:
+        _check_types(self)
+        if self.kind not in ("box", "cylinder"):
+            raise ConfigError(f"obstacle kind: expected 'box' or 'cylinder', got {self.kind!r}")
+        _positive(self, "radius_m")
+        if not min(self.size_m) > 0:
+            raise ConfigError(f"obstacle size_m: expected two positive lengths (m), got {list(self.size_m)}")
+
+
 @dataclass(frozen=True)
 class ArenaConfig:
-    """The walled square the robot drives in.
+    """The walled arena the robot drives in, centred on the origin for the built-in shapes.
 
-    The arena is [−side_m/2, side_m/2]² in the world frame; walls are boxes standing just outside it.
+    ``square`` is [−side_m/2, side_m/2]²; ``rectangle`` is ``width_m`` × ``height_m``; ``circle`` has diameter
+    ``side_m`` and is built as the regular ``circle_segments``-gon whose sides touch that circle; ``polygon``
+    has the counter-clockwise (or clockwise) ``vertices``. Inner walls and obstacles stand inside it. The walls
+    are boxes standing just outside the boundary; every body is static. :mod:`trajgen.arena` turns this into
+    the geometry that the backends, the policy and the dataset's readers share.
     """
 
-    side_m: float = 6.4  # inner side length of the square (m)
+    side_m: float = 6.4  # side of a square, diameter of a circle (m)
     wall_thickness_m: float = 0.2
     wall_height_m: float = 0.5
+    shape: ArenaShape = "square"
+    width_m: float = 0.0  # rectangle: extent along x (m)
+    height_m: float = 0.0  # rectangle: extent along y (m)
+    vertices: tuple[Point, ...] = ()  # polygon: its corners (m), at least 3, first not repeated
+    circle_segments: int = 64  # circle: sides of the polygon that stands for it
+    walls: tuple[InnerWallConfig, ...] = ()
+    obstacles: tuple[ObstacleConfig, ...] = ()
 
     def __post_init__(self) -> None:
         _check_types(self)
         _positive(self, "side_m", "wall_thickness_m", "wall_height_m")
+        if self.shape not in ("square", "rectangle", "circle", "polygon"):
+            raise ConfigError(f"arena.shape: expected square, rectangle, circle or polygon, got {self.shape!r}")
+        if self.shape == "rectangle" and not (self.width_m > 0 and self.height_m > 0):
+            raise ConfigError(
+                f"arena: a rectangle needs width_m and height_m > 0 (m), got {self.width_m} and {self.height_m}"
+            )
+        if self.shape == "polygon" and len(self.vertices) < 3:
+            raise ConfigError(f"arena: a polygon needs at least 3 vertices [[x, y], ...], got {len(self.vertices)}")
+        if self.shape == "circle" and (self.circle_segments < 8 or self.circle_segments % 4):
+            raise ConfigError(f"arena.circle_segments: expected a multiple of 4, at least 8, got {self.circle_segments}")
+
+    @property
+    def is_plain_square(self) -> bool:
+        """The original arena: a square with nothing inside, on the code paths that were recorded byte for byte."""
+        return self.shape == "square" and not self.walls and not self.obstacles
 
     @property
     def half_m(self) -> float:
-        return self.side_m / 2
+        """Half of the larger side of the arena's bounding box (m); for a square, half its side."""
+        (x0, x1), (y0, y1) = self.extent
+        return max(x1 - x0, y1 - y0) / 2
+
+    @property
+    def extent(self) -> tuple[Point, Point]:
+        """Bounding box ((xmin, xmax), (ymin, ymax)) of the boundary (m)."""
+        if self.shape in ("square", "circle"):
+            h = self.side_m / 2
+            return (-h, h), (-h, h)
+        if self.shape == "rectangle":
+            return (-self.width_m / 2, self.width_m / 2), (-self.height_m / 2, self.height_m / 2)
+        xs, ys = [v[0] for v in self.vertices], [v[1] for v in self.vertices]
+        return (min(xs), max(xs)), (min(ys), max(ys))
 
 
 @dataclass(frozen=True)
@@ -146,6 +224,7 @@ class NoiseConfig:
 
 
 Backend = Literal["physics", "kinematic"]
+StartRegion = Literal["centre", "free"]
 Format = Literal["parquet", "hdf5"]
 
 
@@ -157,6 +236,9 @@ class EnvConfig:
     dt_s: float = 0.2  # control period: each action is held this long; the dataset's dt (s)
     n_steps: int = 100  # T, steps per trajectory
     start_half_width_m: float = 1.05  # start positions are uniform in the central 2.1 × 2.1 m square
+    # "centre": that square (within the free area, away from obstacles); "free": anywhere in the free area
+    # where the robot fits whatever its heading
+    start_region: StartRegion = "centre"
     arena: ArenaConfig = field(default_factory=ArenaConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
@@ -175,6 +257,27 @@ class EnvConfig:
                 f"dt_s: expected a whole multiple of physics.timestep_s, got dt_s={self.dt_s} and "
                 f"timestep_s={self.physics.timestep_s} (ratio {ratio:.4g}); pick a timestep dt_s/k for a whole k"
             )
+        if self.start_region not in ("centre", "free"):
+            raise ConfigError(f"start_region: expected 'centre' or 'free', got {self.start_region!r}")
+        if self.arena.shape == "square" and self.arena.half_m <= self.robot.half_length_m:
+            raise ConfigError(
+                f"arena: too small for the robot: a {self.arena.side_m:g} m square leaves no point "
+                f"{self.robot.half_length_m:.3f} m (the Husky's half-length) from every wall; use side_m > "
+                f"{2 * self.robot.half_length_m:.3f} m"
+            )
+        if not self.arena.is_plain_square or self.start_region == "free":
+            # the geometry checks (a simple polygon, obstacles inside, room for the robot and for its starts)
+            from trajgen.arena import ArenaGeometry
+
+            ArenaGeometry.of(self)
+            step = self.robot.forward_speed_mps * self.dt_s
+            if (self.arena.walls or self.arena.obstacles) and step >= 2 * self.robot.half_width_m:
+                # a longer step could carry the kinematic robot's centre across a thin wall in one go
+                raise ConfigError(
+                    f"robot.forward_speed_mps × dt_s: expected a step shorter than {2 * self.robot.half_width_m:.3f} m "
+                    f"(the robot's width) in an arena with inner walls or obstacles, got {step:.3f} m"
+                )
+            return
         if self.start_half_width_m >= self.arena.half_m - self.robot.half_length_m:
             raise ConfigError(
                 f"start_half_width_m: expected < {self.arena.half_m - self.robot.half_length_m:.3f} m so the robot "
@@ -223,14 +326,26 @@ class GenerationConfig:
         return int(self.n_shards * self.train_fraction + 0.5)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The config as plain JSON values (lists, not tuples), as written to the manifest."""
+        return json.loads(json.dumps(dataclasses.asdict(self)))
 
     def content_hash(self) -> str:
         """sha256 of everything that determines the shards' bytes (not the format-independent version label)."""
         d = self.to_dict()
         d.pop("dataset_version")
         d.pop("coverage_bins")
+        # Keys added after the first datasets were made are left out at their defaults, so that a dataset begun
+        # before them keeps its hash and still resumes.
+        for section, defaults in ((d["env"], _ADDED_ENV), (d["env"]["arena"], _ADDED_ARENA)):
+            for key, value in defaults.items():
+                if section.get(key) == value:
+                    section.pop(key)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+
+_ADDED_ARENA: dict[str, Any] = {"shape": "square", "width_m": 0.0, "height_m": 0.0, "vertices": [],
+                                 "circle_segments": 64, "walls": [], "obstacles": []}
+_ADDED_ENV: dict[str, Any] = {"start_region": "centre"}
 
 
 def from_dict(cls: type[D], data: Mapping[str, Any] | None, *, path: str = "") -> D:
@@ -274,12 +389,41 @@ def replace_path(cfg: D, dotted: str, value: Any, *, _prefix: str = "") -> D:
         if not dataclasses.is_dataclass(sub) or isinstance(sub, type):
             raise ConfigError(f"config key {_prefix + head!r} is a value, not a section")
         return dataclasses.replace(cfg, **{head: replace_path(sub, rest, value, _prefix=f"{_prefix}{head}.")})
+    section = next(f for f in fields(cfg) if f.name == head).default_factory
+    if isinstance(value, Mapping) and isinstance(section, type) and dataclasses.is_dataclass(section):
+        value = from_dict(section, value, path=f"{_prefix}{head}.")  # a whole section given as a mapping
     return dataclasses.replace(cfg, **{head: value})
 
 
 _SCALARS: dict[str, tuple[type[Any], ...]] = {
-    "float": (int, float), "int": (int,), "bool": (bool,), "str": (str,), "Backend": (str,), "Format": (str,)
+    "float": (int, float), "int": (int,), "bool": (bool,), "str": (str,), "Backend": (str,), "Format": (str,),
+    "ArenaShape": (str,), "ObstacleKind": (str,), "StartRegion": (str,),
 }
+#: Tuple-valued fields: their annotation -> what each element is ("Point" or a section class name).
+_TUPLES = {"tuple[Point, ...]": "Point", "tuple[InnerWallConfig, ...]": "InnerWallConfig",
+           "tuple[ObstacleConfig, ...]": "ObstacleConfig"}
+
+
+def _point(value: Any, where: str) -> Point:
+    """``value`` as an (x, y) tuple of finite floats, or ConfigError."""
+    if (isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__len__") or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
+        raise ConfigError(f"{where}: expected a point [x, y] of two finite numbers (m), got {value!r}")
+    return float(value[0]), float(value[1])
+
+
+def _elements(value: Any, kind: str, where: str) -> tuple[Any, ...]:
+    """A tuple-valued field's value as a tuple of points or of built sections (mappings are built)."""
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__iter__"):
+        raise ConfigError(f"{where}: expected a list, got {value!r}")
+    out: list[Any] = []
+    for i, item in enumerate(value):
+        if kind == "Point":
+            out.append(_point(item, f"{where}[{i}]"))
+            continue
+        cls = {"InnerWallConfig": InnerWallConfig, "ObstacleConfig": ObstacleConfig}[kind]
+        out.append(item if isinstance(item, cls) else from_dict(cls, item, path=f"{where}[{i}]."))
+    return tuple(out)
 
 
 def _check_types(obj: DataclassInstance) -> None:
@@ -288,6 +432,12 @@ def _check_types(obj: DataclassInstance) -> None:
         value = getattr(obj, f.name)
         where = f"{type(obj).__name__}.{f.name}"
         annotation = str(f.type)  # as written: this module's annotations are strings (``from __future__``)
+        if annotation == "Point":
+            object.__setattr__(obj, f.name, _point(value, where))
+            continue
+        if annotation in _TUPLES:
+            object.__setattr__(obj, f.name, _elements(value, _TUPLES[annotation], where))
+            continue
         kinds = _SCALARS.get(annotation)
         if kinds is None:  # a nested section
             if not dataclasses.is_dataclass(value) or type(value).__name__ != annotation:

@@ -1,4 +1,4 @@
-"""``trajgen/HuskySquare-v0``: a Clearpath Husky in a walled square, as a Gymnasium environment."""
+"""``trajgen/HuskySquare-v0`` and the other arenas' ids: a Clearpath Husky in a walled arena, as a Gymnasium environment."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from trajgen.arena import ArenaGeometry
 from trajgen.backends import Backend, make_backend
 from trajgen.config import N_ACTIONS, EnvConfig, action_to_cmd_ang, from_dict, replace_path
 from trajgen.odometry import STRAIGHT, LatencyQueue, Odometry, heading32, step_velocities
@@ -18,14 +19,26 @@ from trajgen.recorder import draw_start
 Observation = dict[str, np.ndarray]  # key -> float32 array, as in the observation space
 
 
+def _position_box(config: EnvConfig) -> spaces.Box:
+    """The observation box of the position: the arena's bounding box (as before for the square)."""
+    if config.arena.is_plain_square:
+        half = np.float32(config.arena.half_m)
+        return spaces.Box(-half, half, shape=(2,), dtype=np.float32)
+    (x0, x1), (y0, y1) = config.arena.extent
+    return spaces.Box(np.array([x0, y0], dtype=np.float32), np.array([x1, y1], dtype=np.float32), dtype=np.float32)
+
+
 class HuskySquareEnv(gym.Env[dict[str, Any], np.int64]):
     """A Husky driving at constant forward speed, steered by 7 discrete yaw-rate commands.
 
     ## Description
     A pybullet simulation (``backend="physics"``, default) or a kinematic unicycle (``backend="kinematic"``) of
-    the Clearpath Husky UGV inside a walled square of side ``arena.side_m`` (6.4 m) centred on the origin. The
-    robot always drives forward at ``robot.forward_speed_mps``; each action sets its yaw-rate command for one
-    control period ``dt_s``.
+    the Clearpath Husky UGV inside a walled arena: by default a square of side ``arena.side_m`` (6.4 m) centred
+    on the origin; ``arena`` (an :class:`~trajgen.config.ArenaConfig` or a dict of its fields) gives any other
+    (a rectangle, a circle, a polygon, inner walls, box and cylinder obstacles), and the ids
+    ``trajgen/HuskyCircle-v0``, ``trajgen/HuskyRectangle-v0`` and ``trajgen/HuskyObstacles-v0`` name three.
+    The robot always drives forward at ``robot.forward_speed_mps``; each action sets its yaw-rate command for
+    one control period ``dt_s``.
 
     ## Action space
     ``Discrete(7)``: action k commands an angular velocity of −2.25 + 0.75·k rad/s (k = 3 drives straight).
@@ -48,15 +61,18 @@ class HuskySquareEnv(gym.Env[dict[str, Any], np.int64]):
     they are truncated after ``n_steps`` steps (100 by default; ``gym.make(ID, n_steps=50)`` changes it).
 
     ## Starting state
-    Uniform position in the central ``2·start_half_width_m`` square (2.1 × 2.1 m), uniform heading.
+    Uniform position in the central ``2·start_half_width_m`` square (2.1 × 2.1 m), or anywhere in the arena with
+    ``start_region="free"``, at least the robot's half-length from every wall and obstacle; uniform heading.
 
     ## Arguments
     ``config`` (an :class:`~trajgen.config.EnvConfig` or a nested dict; unknown keys are errors),
-    ``render_mode`` (``"human"`` opens pybullet's GUI, ``"rgb_array"`` renders a top-down image), and keyword
-    overrides of the top-level ``EnvConfig`` fields (e.g. ``backend="kinematic"``, ``dt_s=0.1``).
+    ``render_mode`` (``"human"`` opens pybullet's GUI, ``"rgb_array"`` renders a top-down image of the arena
+    and the robot), and keyword overrides of the top-level ``EnvConfig`` fields (e.g. ``backend="kinematic"``,
+    ``dt_s=0.1``, ``arena={"shape": "circle", "side_m": 7.22}``).
 
     ## Version history
-    - v0: initial version.
+    - v0: initial version. Arenas other than the square came later under their own ids; the square's episodes
+      are unchanged (tested against values recorded before).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 5}
@@ -75,12 +91,11 @@ class HuskySquareEnv(gym.Env[dict[str, Any], np.int64]):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": max(1, round(1 / config.dt_s))}
         self.action_space = spaces.Discrete(N_ACTIONS)
-        half = np.float32(config.arena.half_m)
         pi = np.float32(np.pi)
         # A mean yaw rate is a wrapped heading change over dt, so it is bounded by π/dt; forward speed by 10 m/s,
         # ten times the Husky's top speed, which leaves room for collision transients.
         odometry: dict[str, spaces.Space[Any]] = {
-            "position": spaces.Box(-half, half, shape=(2,), dtype=np.float32),
+            "position": _position_box(config),
             "heading": spaces.Box(-pi, pi, shape=(1,), dtype=np.float32),
             "lin_vel": spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32),
             "yaw_rate": spaces.Box(-pi / config.dt_s, pi / config.dt_s, shape=(1,), dtype=np.float32),
@@ -120,9 +135,17 @@ class HuskySquareEnv(gym.Env[dict[str, Any], np.int64]):
         pos, hd = draw_start(self.np_random, 1, self.config)
         if "position" in options:
             pos = np.asarray(options["position"], dtype=np.float64).reshape(1, 2)
-            limit = self.config.arena.half_m - self.config.robot.half_length_m
-            if not np.all(np.abs(pos) < limit):
-                raise ValueError(f"options['position']: expected |x|, |y| < {limit:.3f} m (inside the arena), got {pos[0]}")
+            if self.config.arena.is_plain_square:
+                limit = self.config.arena.half_m - self.config.robot.half_length_m
+                if not np.all(np.abs(pos) < limit):
+                    raise ValueError(f"options['position']: expected |x|, |y| < {limit:.3f} m (inside the arena), got {pos[0]}")
+            else:
+                room = float(ArenaGeometry.of(self.config).clearance(np.array([pos[0, 0] + 1j * pos[0, 1]]))[0])
+                if not room > self.config.robot.half_length_m:
+                    raise ValueError(
+                        f"options['position']: expected a point more than {self.config.robot.half_length_m:.3f} m from "
+                        f"every wall and obstacle (where the robot fits), got {pos[0]}, {room:.3f} m from the nearest"
+                    )
         if "heading" in options:
             hd = np.asarray(options["heading"], dtype=np.float64).reshape(1)
         backend = self._ensure_backend()
@@ -188,3 +211,7 @@ class HuskySquareEnv(gym.Env[dict[str, Any], np.int64]):
             self._backend.close()
             self._backend = None
 
+
+
+#: The environment is not square-specific; this is its general name.
+HuskyArenaEnv = HuskySquareEnv

@@ -2,13 +2,15 @@
 
 Each control step turns the robot at exactly the commanded yaw rate and moves it along the chord of the arc at
 the commanded forward speed. Walls are hard limits on the robot centre: a step that would leave the reachable
-square is clipped to it (there is no bounce, slip, inertia or actuator lag; that is the point of the ablation).
+region is clipped to it (in the square; elsewhere the centre is moved back to half a body width from the face
+it would cross, see :meth:`~trajgen.arena.ArenaGeometry.push_out`) (there is no bounce, slip, inertia or actuator lag; that is the point of the ablation).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from trajgen.arena import ArenaGeometry
 from trajgen.config import EnvConfig
 from trajgen.plots import top_down_image
 
@@ -29,6 +31,8 @@ class KinematicHusky:
         self.n = n
         # The centre of a robot sliding along a wall stays half a body width away from it.
         self.limit_m = config.arena.half_m - config.robot.half_width_m
+        # Any arena but the plain square: the centre keeps half a body width from every face (trajgen.arena).
+        self.geometry = None if config.arena.is_plain_square else ArenaGeometry.of(config)
         self.pos = np.zeros((n, 2))
         self.hd = np.zeros(n)
 
@@ -46,7 +50,11 @@ class KinematicHusky:
         mid = self.hd + turn / 2
         self.pos[:, 0] += chord * np.cos(mid)
         self.pos[:, 1] += chord * np.sin(mid)
-        np.clip(self.pos, -self.limit_m, self.limit_m, out=self.pos)
+        if self.geometry is None:
+            np.clip(self.pos, -self.limit_m, self.limit_m, out=self.pos)
+        else:
+            z = self.geometry.push_out(self.pos[:, 0] + 1j * self.pos[:, 1], self.config.robot.half_width_m)
+            self.pos[:, 0], self.pos[:, 1] = z.real, z.imag
         self.hd = self.hd + turn  # left unwrapped: wrapping every step costs more than the whole update
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,4 @@
-"""The pybullet world: a flat floor, four walls and a skid-steered Clearpath Husky.
+"""The pybullet world: a flat floor, the arena's walls and obstacles, and a skid-steered Clearpath Husky.
 
 One :class:`PhysicsHusky` owns one pybullet client (DIRECT, or GUI on request), so several can live in one
 process and each worker process creates its own (pybullet clients cannot cross process boundaries).
@@ -86,7 +86,7 @@ class PhysicsHusky:
         with _quiet_stdout():
             self.floor = c.loadURDF("plane.urdf")
             flags = pybullet.URDF_MERGE_FIXED_LINKS if config.physics.merge_fixed_links else 0
-            self.robot = c.loadURDF("husky/husky.urdf", [0, 0, 0.2], flags=flags)
+            self.robot = c.loadURDF("husky/husky.urdf", [*self._rest_point(), 0.2], flags=flags)
         self.walls = self._build_walls()
         names = {c.getJointInfo(self.robot, j)[1].decode(): j for j in range(c.getNumJoints(self.robot))}
         missing = [n for n in LEFT_WHEELS + RIGHT_WHEELS if n not in names]
@@ -112,6 +112,8 @@ class PhysicsHusky:
 
     def _build_walls(self) -> list[int]:
         a = self.config.arena
+        if not a.is_plain_square:
+            return self._build_arena()
         c = self.client
         h, t, half = a.wall_height_m / 2, a.wall_thickness_m / 2, a.half_m
         long_half = half + a.wall_thickness_m
@@ -126,6 +128,57 @@ class PhysicsHusky:
             visual = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=[hx, hy, h], rgbaColor=[0.6, 0.6, 0.65, 1])
             walls.append(c.createMultiBody(0, shape, visual, basePosition=[cx, cy, h]))
         return walls
+
+    def _rest_point(self) -> tuple[float, float]:
+        """Where the robot settles when the world is built: the origin, or the roomiest point of another arena."""
+        if self.config.arena.is_plain_square:
+            return 0.0, 0.0
+        from trajgen.arena import ArenaGeometry
+
+        grid, h, origin = ArenaGeometry.of(self.config)._coarse
+        iy, ix = np.unravel_index(np.argmax(grid), grid.shape)
+        z = origin + h * (ix + 1j * iy)
+        return float(z.real), float(z.imag)
+
+    def _static_box(self, centre: complex, length: float, width: float, yaw: float) -> int:
+        """A static box of ``length`` × ``width`` (m) footprint and the wall height, turned by ``yaw``."""
+        c, h = self.client, self.config.arena.wall_height_m / 2
+        half = [length / 2, width / 2, h]
+        shape = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        visual = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.6, 0.65, 1])
+        return c.createMultiBody(0, shape, visual, basePosition=[centre.real, centre.imag, h],
+                                 baseOrientation=yaw_quaternion(yaw))
+
+    def _build_arena(self) -> list[int]:
+        """Walls along every side of the boundary, then the inner walls and obstacles, all static
+        (:mod:`trajgen.arena` holds the polygons the kinematic backend and the policy use)."""
+        from trajgen.arena import ArenaGeometry
+
+        a, c = self.config.arena, self.client
+        geometry = ArenaGeometry.of(self.config)
+        t, h = a.wall_thickness_m, a.wall_height_m / 2
+        bodies = []
+        b = geometry.boundary
+        for p, q in zip(b, np.roll(b, -1), strict=True):
+            # the box's inner face lies on the side; it runs past both ends by a thickness so corners close
+            along = (q - p) / abs(q - p)
+            outward = -1j * along
+            centre = (p + q) / 2 + outward * t / 2
+            yaw = math.atan2(along.imag, along.real)
+            bodies.append(self._static_box(centre, abs(q - p) + (2 * t if geometry._convex else 0.0), t, yaw))
+        for wall in a.walls:
+            p, q = complex(*wall.start), complex(*wall.end)
+            bodies.append(self._static_box((p + q) / 2, abs(q - p), wall.thickness_m, math.atan2((q - p).imag, (q - p).real)))
+        for ob in a.obstacles:
+            centre = complex(*ob.centre)
+            if ob.kind == "box":
+                bodies.append(self._static_box(centre, ob.size_m[0], ob.size_m[1], ob.yaw_rad))
+                continue
+            shape = c.createCollisionShape(pybullet.GEOM_CYLINDER, radius=ob.radius_m, height=2 * h)
+            visual = c.createVisualShape(pybullet.GEOM_CYLINDER, radius=ob.radius_m, length=2 * h,
+                                         rgbaColor=[0.55, 0.45, 0.4, 1])
+            bodies.append(c.createMultiBody(0, shape, visual, basePosition=[centre.real, centre.imag, h]))
+        return bodies
 
     def _drive(self, v: float, omega: float) -> None:
         """Set the wheel velocity targets for forward speed ``v`` (m/s) and yaw rate ``omega`` (rad/s)."""
@@ -175,9 +228,11 @@ class PhysicsHusky:
 
     def render_top_down(self, width: int = 320, height: int = 320) -> np.ndarray:
         """An RGB image (height, width, 3) uint8 of the arena seen from above, by pybullet's software renderer."""
-        half = self.config.arena.half_m + self.config.arena.wall_thickness_m
+        (x0, x1), (y0, y1) = self.config.arena.extent
+        half = max(x1 - x0, y1 - y0) / 2 + self.config.arena.wall_thickness_m
+        mx, my = (x0 + x1) / 2, (y0 + y1) / 2
         c = self.client
-        view = c.computeViewMatrix([0, 0, 12.0], [0, 0, 0], [0, 1, 0])
+        view = c.computeViewMatrix([mx, my, 12.0], [mx, my, 0], [0, 1, 0])
         fov = math.degrees(2 * math.atan(half / 12.0)) * 1.05
         proj = c.computeProjectionMatrixFOV(fov, width / height, 0.1, 30.0)
         _, _, rgba, _, _ = c.getCameraImage(

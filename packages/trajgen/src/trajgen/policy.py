@@ -8,7 +8,7 @@ occupancy; measured coverage figures are in docs/trajgen.md.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -31,7 +31,8 @@ class WallAvoidingRandomPolicy:
     config : PolicyConfig
         Override margin (m), look-ahead length (steps) and the yaw gain assumed by the prediction.
     arena : ArenaConfig
-        The square the robot drives in.
+        The arena the robot drives in. Distances to its walls are taken analytically, from the same polygons
+        that the physics backend builds its bodies from (:mod:`trajgen.arena`), so both backends see one arena.
     speed_mps : float
         Forward speed used by the prediction (m/s).
     dt_s : float
@@ -57,6 +58,17 @@ class WallAvoidingRandomPolicy:
         self.speed_mps = speed_mps
         self.dt_s = dt_s
         self._offset_cache: dict[int, np.ndarray] = {}
+        if arena.is_plain_square:
+            half = arena.half_m
+            self._room: Callable[[np.ndarray], np.ndarray] = lambda z: wall_distance(z.real, z.imag, half)
+            self._danger: Callable[[np.ndarray], np.ndarray] = lambda z: self._room(z) < config.margin_m
+        else:
+            from trajgen.arena import ArenaGeometry, polygons_of
+
+            # the signed distance to the nearest wall face, walls and obstacles alike (no robot size involved)
+            geometry = ArenaGeometry(arena.shape, *polygons_of(arena), 0.0, 0.0)
+            self._room = geometry.clearance
+            self._danger = lambda z: geometry.clearance_below(z, config.margin_m) < config.margin_m
 
     @staticmethod
     def propose(rng: np.random.Generator, n: int, n_steps: int) -> np.ndarray:
@@ -80,7 +92,7 @@ class WallAvoidingRandomPolicy:
     def _clearance(self, z: np.ndarray, u: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         """Look-ahead score (…) of positions z + u·offsets (…, steps), z and u complex (x + iy, e^{ih})."""
         p = z[..., None] + u[..., None] * offsets
-        d = wall_distance(p.real, p.imag, self.arena.half_m)
+        d = self._room(p)
         # The worst point of the look-ahead decides; where it ties (a corner, a wall dead ahead), prefer the
         # action that ends farther out, which is what gets a robot out of a corner.
         return d.min(axis=-1) + 0.25 * d[..., -1]
@@ -101,7 +113,7 @@ class WallAvoidingRandomPolicy:
                 z = z + u * step[a]
                 u = u * rotate[a]
         nxt = z + u * self._offsets(1)[proposal, 0]
-        danger = wall_distance(nxt.real, nxt.imag, self.arena.half_m) < self.config.margin_m
+        danger = self._danger(nxt)
         if not danger.any():
             return proposal
         idx = np.flatnonzero(danger)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from trajgen.arena import ArenaGeometry, start_box
 from trajgen.backends import Backend
 from trajgen.config import EnvConfig, action_to_cmd_ang
 from trajgen.kinematic import KinematicHusky
@@ -48,9 +49,18 @@ class EpisodeDraws:
 
 
 def draw_start(rng: np.random.Generator, n: int, config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Uniform start positions (n, 2) in the central square and uniform headings (n,) in [−π, π)."""
-    w = config.start_half_width_m
-    return rng.uniform(-w, w, size=(n, 2)), rng.uniform(-np.pi, np.pi, size=n)
+    """Uniform start positions (n, 2) m over the start region and uniform headings (n,) in [−π, π).
+
+    The region is the central ``2·start_half_width_m`` square (``start_region="centre"``) or the whole arena
+    (``"free"``), less every point nearer a wall than the robot's half-length, where it would not fit at every
+    heading. In the plain square the central square is free already, and one uniform draw fills it.
+    """
+    if config.arena.is_plain_square and config.start_region == "centre":
+        w = config.start_half_width_m
+        return rng.uniform(-w, w, size=(n, 2)), rng.uniform(-np.pi, np.pi, size=n)
+    geometry = ArenaGeometry.of(config)
+    pos = geometry.sample_free(rng, n, box=start_box(config), min_clearance=config.robot.half_length_m)
+    return pos, rng.uniform(-np.pi, np.pi, size=n)
 
 
 def draw_episodes(rng: np.random.Generator, n: int, config: EnvConfig) -> EpisodeDraws:
@@ -99,6 +109,8 @@ def record_kinematic(draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.nda
     rotate = np.exp(1j * turn)
     advance = v * dt * np.sinc(turn / (2 * np.pi)) * np.exp(0.5j * turn)
     limit = config.arena.half_m - config.robot.half_width_m
+    geometry = None if config.arena.is_plain_square else ArenaGeometry.of(config)
+    clearance = config.robot.half_width_m
     z = np.empty((n, T + 1), dtype=np.complex128)
     hd = np.empty((n, T + 1))
     actions = np.empty((n, T), dtype=np.int8)
@@ -113,7 +125,9 @@ def record_kinematic(draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.nda
         actions[:, t] = a
         b = applied[:, t] = queue.push(a)
         zn = zt + u * advance[b]
-        if np.abs(zn.real).max() > limit or np.abs(zn.imag).max() > limit:  # a wall stops the centre
+        if geometry is not None:  # any other arena: the centre slides along the face it would cross
+            zn = geometry.push_out(zn, clearance)
+        elif np.abs(zn.real).max() > limit or np.abs(zn.imag).max() > limit:  # a wall stops the centre
             zn = np.clip(zn.real, -limit, limit) + 1j * np.clip(zn.imag, -limit, limit)
         z[:, t + 1] = zn
         u = u * rotate[b]
