@@ -135,6 +135,18 @@ def test_no_geometry_centres_are_the_old_draw_bit_for_bit(make_dataset, compose_
     assert PlaceCells(100, 0.1, ext, seed=9).geometry is None
 
 
+def test_dos_targets_and_an_empty_free_area():
+    """The centre-surround check probes the free area only (the corners outside a circle are never visited);
+    a boundary all hole leaves no room for a centre: one line, not an endless loop."""
+    circle = json.dumps(circle_block())
+    pc = PlaceCells(256, 0.35, [[-HALF, HALF], [-HALF, HALF]], seed=0, targets="dos", geometry=circle)
+    code = pc.code(torch.zeros(3, 2))
+    assert torch.allclose(code.sum(-1), torch.ones(3)) and pc.geometry is not None
+    full = square_block([square_block()["boundary_m"]])
+    with pytest.raises(ConfigError, match="expected a free area that holds 8 random points, got 0"):
+        PlaceCells(8, 0.1, [[-HALF, HALF], [-HALF, HALF]], seed=0, geometry=json.dumps(full))
+
+
 def _bad(block, key, value):
     block = json.loads(json.dumps(block))
     if value is KeyError:
@@ -262,7 +274,8 @@ def test_a_square_geometry_dataset_is_the_arena_of_a_network_trained_without_one
     """The default square gets a geometry block from trajgen; networks trained before it still export on it."""
     root = with_geometry(make_dataset("sq"), square_block())
     out = export_activations(trained, root, tmp_path / "a.npz", max_trajectories=4)
-    assert _geometry_key(out) is None  # the network's place cells know no geometry; the free area is the same
+    # the key is the dataset's (docs/activations.md): the free area is the one the place cells cover
+    assert json.loads(_geometry_key(out)) == square_block()
 
 
 def test_an_arena_geometry_other_than_the_training_one_is_refused(circle_run, trained, make_dataset, tmp_path):

@@ -24,6 +24,8 @@ GEOMETRY_VERSIONS = (1,)
 TOLERANCE_M = 1e-3
 #: Proposals drawn at most before the free area is called empty (a tenth of a second of numpy per million).
 MAX_PROPOSALS = 10_000_000
+#: Proposals drawn at most at once (16 MB of float64 pairs).
+MAX_BATCH = 1 << 20
 
 
 class GeometryError(ValueError):
@@ -148,13 +150,14 @@ class Geometry:
         while have < n:
             if drawn >= MAX_PROPOSALS:
                 raise GeometryError(f"a free area that holds {n} random points, got {have} of {drawn} proposals "
-                                    f"inside it (boundary and holes cover the bounding box {box.tolist()})")
+                                    f"over {box.tolist()} m inside it: the holes cover (nearly) all the boundary")
             proposals = lo + rng.uniform(size=(m, 2)) * width
             inside = proposals[self.contains(proposals)]
             kept.append(inside)
             have, drawn = have + len(inside), drawn + m
-            rate = max(have / drawn, 1e-3)
-            m = min(math.ceil((n - have) / rate * 1.2) + 16, MAX_PROPOSALS)
+            # what the acceptance so far says is missing, with a margin; ten times more while nothing was accepted
+            m = math.ceil((n - have) * drawn / have * 1.2) + 16 if have else 10 * drawn
+            m = min(m, MAX_BATCH)
         return np.concatenate(kept)[:n]
 
     def same_free_area(self, other: Geometry) -> bool:

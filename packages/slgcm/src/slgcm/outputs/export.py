@@ -127,11 +127,11 @@ def export_shapes(net: GridCellNet, T: int, *, lstm_cell: bool = False) -> dict[
 
 
 def export_meta(place: PlaceCells, hd: HeadDirectionCells, extent, config: dict, seed, step: int, dt: float,
-                split: str) -> dict:
+                split: str, geometry: Geometry | None = None) -> dict:
     """Constant keys of an export: arena, cell tunings, configuration and provenance.
 
-    ``geometry`` (the JSON of the dataset's geometry block) is the place cells' own, which export has checked to be
-    the dataset's (:func:`check_compatible`); it is left out when the arena is only the rectangle ``extent``.
+    ``geometry`` is the dataset manifest's (docs/activations.md), whose free area export has checked to be the
+    place cells' (:func:`check_compatible`); the key is left out when the dataset has none.
     """
     meta = {
         "extent": np.asarray(extent, dtype=np.float64).reshape(2, 2),
@@ -145,8 +145,8 @@ def export_meta(place: PlaceCells, hd: HeadDirectionCells, extent, config: dict,
         "dt": np.float64(dt),
         "split": split,
     }
-    if place.geometry is not None:
-        meta["geometry"] = place.geometry.to_json()
+    if geometry is not None:
+        meta["geometry"] = geometry.to_json()
     return meta
 
 
@@ -291,7 +291,7 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
         raise ConfigError(f"expected batch_size >= 1, got {batch_size}")
     velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")
     meta = export_meta(loaded.place, loaded.hd, manifest.extent, loaded.config, loaded.seed, loaded.global_step,
-                       manifest.dt, split)
+                       manifest.dt, split, manifest.geometry)
     if K is not None:
         meta["window_steps"] = np.int64(K)
     if target_null is not None:

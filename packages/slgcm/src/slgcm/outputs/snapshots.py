@@ -52,7 +52,8 @@ class ActivationSnapshots(L.Callback):
         data = self._load(trainer)
         dm, net = trainer.datamodule, module.net
         meta = export_meta(module.place, module.hd, dm.extent, module.run_config,
-                           module.run_config.get("seed"), trainer.global_step, dm.manifest.dt, self.split)
+                           module.run_config.get("seed"), trainer.global_step, dm.manifest.dt, self.split,
+                           dm.manifest.geometry)
         n = len(data["ego_vel"])
         self.dirpath.mkdir(parents=True, exist_ok=True)
         out = self.dirpath / f"step_{trainer.global_step:08d}.npz"
