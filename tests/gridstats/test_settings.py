@@ -57,7 +57,9 @@ def test_the_metadata_config_is_the_settings_as_a_dict(data):
     s = ScoreSettings(bins=12, extent=EXT, sigma=1.0, hd_bins=18, nan_mode="zero")
     meta = json.loads(gs.score(pos, hd, act, settings=s).schema.metadata[b"gridstats"])
     assert meta["config"] == {**s.to_dict(), "n_samples": 4000, "n_units": 3}
-    assert s.to_dict() == json.loads(json.dumps(dataclasses.asdict(s)))
+    # geometry is left out when there is none, so that such settings are recorded as before it existed
+    plain = {k: v for k, v in dataclasses.asdict(s).items() if not (k == "geometry" and v is None)}
+    assert s.to_dict() == json.loads(json.dumps(plain)) and "geometry" not in s.to_dict()
 
 
 def test_settings_give_what_the_keywords_give(data):

@@ -27,11 +27,13 @@ __all__ = ["KEYS", "SUFFIXES", "FORMAT", "READERS", "read_error", "could_not_rea
 KEYS = ("activations", "positions", "headings")
 SUFFIXES = (".npy", ".npz", ".h5", ".hdf5", ".parquet")
 _ARRAY_KEYS = ("activations", "positions", "headings", "decoded_positions", "extent")
+# Constant keys stored as JSON text (docs/activations.md): kept as stored, parsed by read_activations.
+_TEXT_KEYS = ("config", "geometry")
 FORMAT = {".npz": "an .npz archive", ".npy": "an .npy array", ".h5": "an HDF5 file", ".hdf5": "an HDF5 file",
           ".parquet": "a Parquet file"}  # fmt: skip
 _NPY_MAGIC = b"\x93NUMPY"
 
-# What a reader found: the raw arrays under the documented keys, and 'config' as stored (unchecked).
+# What a reader found: the raw arrays under the documented keys, and 'config' and 'geometry' as stored (unchecked).
 Raw = dict[str, Any]
 
 
@@ -94,7 +96,7 @@ def _wanted(name: str | None, key: str) -> str | None:
     """The raw key under which to keep the file's array ``name`` when ``key`` is scored, or None to skip it."""
     if name == key:
         return "activations"
-    if name == "activations" or name not in (*_ARRAY_KEYS, "config"):
+    if name == "activations" or name not in (*_ARRAY_KEYS, *_TEXT_KEYS):
         return None
     return name
 
@@ -114,7 +116,7 @@ def _read_npz(path: Path, key: str = "activations") -> tuple[Raw, list[str]]:
             where = f"{path}: member {info.filename}"
             with zf.open(info) as member:
                 shape, fortran, dtype, header = _npy_header(member, where, info.file_size)
-            if info.compress_type == zipfile.ZIP_STORED and key_of_member != "config":
+            if info.compress_type == zipfile.ZIP_STORED and key_of_member not in _TEXT_KEYS:
                 # The activations are the bulk of the file: map them (and any other uncompressed array)
                 # straight from disk instead of copying them through zipfile. (This skips the zip CRC:
                 # the price of not reading gigabytes twice.)
@@ -239,7 +241,7 @@ def _read_h5(path: Path, key: str = "activations") -> tuple[Raw, list[str]]:
     out = {}
     with h5py.File(path, "r") as f:
         found = list(f.keys())
-        for name in (key, *_ARRAY_KEYS, "config"):
+        for name in (key, *_ARRAY_KEYS, *_TEXT_KEYS):
             stored = _wanted(name, key)
             if stored is None or stored in out:
                 continue
@@ -247,7 +249,7 @@ def _read_h5(path: Path, key: str = "activations") -> tuple[Raw, list[str]]:
                 ds = f[name]
                 if not isinstance(ds, h5py.Dataset):
                     raise GridstatsInputError(f"{path}: expected '{name}' to be a dataset, got a {type(ds).__name__}")
-                if name != "config":
+                if name not in _TEXT_KEYS:
                     # Before reading: a variable-length array would be read through the global heap, and a
                     # huge string array for nothing.
                     check_numbers(ds, name, path)
@@ -260,10 +262,10 @@ def _read_h5(path: Path, key: str = "activations") -> tuple[Raw, list[str]]:
                         f"{path}: expected '{name}' to store {ds.nbytes} bytes for shape {ds.shape} {ds.dtype}, "
                         f"got {ds.id.get_storage_size()}; the file is damaged or was not fully written: write it again"
                     )
-                if name == "config" and ds.dtype.kind == "O":
+                if name in _TEXT_KEYS and ds.dtype.kind == "O":
                     _check_global_heaps(path, ds)
                 out[stored] = ds[()]
-            elif name in ("extent", "config") and name in f.attrs:
+            elif name in ("extent", *_TEXT_KEYS) and name in f.attrs:
                 dtype = f.attrs.get_id(name).dtype
                 if name == "extent":
                     check_numbers(np.empty(0, dtype), "extent", path)
@@ -315,8 +317,9 @@ def _read_parquet(path: Path, key: str = "activations") -> tuple[Raw, list[str]]
                 f"{path}: expected the 'extent' metadata as JSON [[xmin, xmax], [ymin, ymax]], "
                 f"got {meta[b'extent'][:60]!r}"
             ) from None
-    if b"config" in meta:
-        out["config"] = meta[b"config"]
+    for name in _TEXT_KEYS:
+        if name.encode() in meta:
+            out[name] = meta[name.encode()]
     return out, list(table.column_names)
 
 

@@ -92,10 +92,10 @@ class MapOptions:
             raise CliError(f"expected --extent XMIN,XMAX,YMIN,YMAX in metres, got {text!r}")
         return ((v[0], v[1]), (v[2], v[3]))
 
-    def settings(self, extent: Any) -> ScoreSettings:
-        """The settings of these options over ``extent`` (the file's, or --extent)."""
+    def settings(self, extent: Any, geometry: Any = None) -> ScoreSettings:
+        """The settings of these options over ``extent`` (--extent, or the file's) and the file's ``geometry``."""
         return ScoreSettings(bins=self.bins, extent=extent, sigma=self.sigma, hd_bins=self.hd_bins,
-                             nan_mode=self.nan_mode)  # fmt: skip
+                             nan_mode=self.nan_mode, geometry=geometry)  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)

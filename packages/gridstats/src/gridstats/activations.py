@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._files import check_input_file
 from ._formats import FORMAT, READERS, SUFFIXES, check_numbers, could_not_read, read_error
 from ._validation import Extent, GridstatsInputError, check_extent, warn
+from .geometry import Geometry, parse_geometry
 
 __all__ = ["read_activations", "ActivationsData"]
 
@@ -31,6 +32,7 @@ class ActivationsData(TypedDict):
     decoded_positions: NDArray[Any] | None  # (T, 2), metres: a network's position estimate
     extent: Extent | None  # ((xmin, xmax), (ymin, ymax)), metres
     config: dict[str, Any] | None  # the file's 'config' JSON object
+    geometry: Geometry | None  # the file's 'geometry' block (the arena's walls and free area), checked
     path: str
     key: str  # the file's key that was read as the activations ("activations" unless asked otherwise)
 
@@ -60,6 +62,20 @@ def _parse_config(v: Any, path: Path) -> dict[str, Any] | None:
     return parsed
 
 
+def _parse_geometry(v: Any, path: Path) -> Geometry | None:
+    if v is None:
+        return None
+    try:
+        v = _decode(v)
+    except ValueError:  # bytes that are not UTF-8: parse_geometry names them
+        pass
+    try:
+        return parse_geometry(v)
+    except GridstatsInputError as exc:
+        raise GridstatsInputError(f"{path}: {exc}; store json.dumps(geometry) as datasets/FORMAT.md describes it, "
+                                  "or leave it out") from None  # fmt: skip
+
+
 def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None = None,
                      key: str = "activations") -> ActivationsData:  # fmt: skip
     """Read an activations file.
@@ -69,10 +85,11 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
     path : str or Path
         ``.npz`` / HDF5 (``.h5``, ``.hdf5``) / Parquet with keys ``activations`` (T, U) or (N, steps, U),
         ``positions`` (..., 2) metres, optional ``headings`` (...) radians, optional ``extent`` (2, 2)
-        metres ``[[xmin, xmax], [ymin, ymax]]`` and optional ``config`` (a JSON string). A ``.npy`` holds the
+        metres ``[[xmin, xmax], [ymin, ymax]]``, optional ``config`` (a JSON string) and optional ``geometry``
+        (the arena's walls and free area as JSON, datasets/FORMAT.md "Arena geometry"). A ``.npy`` holds the
         activations alone, with ``<stem>.positions.npy`` (and ``<stem>.headings.npy``) beside it.
     extent : ((xmin, xmax), (ymin, ymax)), optional, keyword-only
-        Overrides the file's extent.
+        Overrides the file's extent (and the geometry's ``extent_m``).
     key : str, keyword-only
         The file's array to read as the activations, e.g. ``"lstm"`` (the LSTM hidden state of an slgcm
         export, docs/activations.md) or ``"lstm_cell"``: any per-sample array of shape (N, steps, K) or
@@ -83,15 +100,16 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
     data : dict
         ``activations`` (T, U), ``positions`` (T, 2), ``headings`` (T,) or None (samples flattened in
         order), ``decoded_positions`` (T, 2) or None (a network's position estimate, metres), ``extent``
-        (or None: then the scorer uses the positions' min and max), ``config`` (dict or
-        None), ``path`` and ``key``.
+        (the given one, else the geometry's ``extent_m``, else the file's ``extent``, else None: then the scorer
+        uses the positions' min and max), ``config`` (dict or None), ``geometry``
+        (:class:`gridstats.geometry.Geometry` or None), ``path`` and ``key``.
 
     Raises
     ------
     GridstatsInputError
         For every file that cannot be used, naming it: missing, not a regular file, empty, damaged or cut
         short, a foreign format, a pickled object array, keys missing or of the wrong dtype or shape, an
-        invalid extent or config, or no finite position at all. Every check runs before any warning.
+        invalid extent, config or geometry, or no finite position at all. Every check runs before any warning.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -161,6 +179,9 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
     else:
         ext = None
     config = _parse_config(raw.get("config"), path)
+    geometry = _parse_geometry(raw.get("geometry"), path)
+    if extent is None and geometry is not None:
+        ext = geometry.extent_m  # the arena's bounding box: the file's 'extent' holds the same numbers
     finite = {}
     sampled: list[tuple[str, NDArray[Any] | None]] = [("positions", pos), ("headings", hd)]
     for name, values in sampled:
@@ -182,6 +203,7 @@ def read_activations(path: str | os.PathLike[str], *, extent: ArrayLike | None =
         "decoded_positions": decoded,
         "extent": ext,
         "config": config,
+        "geometry": geometry,
         "path": str(path),
         "key": key,
     }

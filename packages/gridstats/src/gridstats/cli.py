@@ -121,7 +121,9 @@ def _load_and_score(
         from ._binning import default_extent
 
         data["extent"] = default_extent(data["positions"])
-    settings = maps.settings(data["extent"])
+    # The file's geometry (when it has one) makes bins outside the free area NaN and puts the border score's
+    # walls where they are; null files are scored with it too, so that their bars judge the same maps.
+    settings = maps.settings(data["extent"], data["geometry"])
     null_thr = None
     for path in paths:
         step(task, f"scoring null file {Path(path).name}")

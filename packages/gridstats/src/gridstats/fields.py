@@ -95,8 +95,8 @@ def field_labels(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 0
     return labels.reshape(*lead, ny, nx), n_fields.reshape(lead)
 
 
-def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 0.02,
-                  max_area: float = 0.5) -> dict[str, FloatArray]:  # fmt: skip
+def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 0.02, max_area: float = 0.5,
+                  wall_distance: ArrayLike | None = None) -> dict[str, FloatArray]:  # fmt: skip
     """Border score of each map (Solstad et al. 2008).
 
     Parameters
@@ -104,7 +104,7 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
     maps : (..., ny, nx) float array
         Rate maps covering the whole arena, NaN where unvisited. The walls are the edges of each map's visited
         region: its first and last visited row and column (the map edges when every bin is visited), since an
-        agent's centre never reaches the wall itself.
+        agent's centre never reaches the wall itself; or, with ``wall_distance``, the real walls.
     threshold : float, keyword-only
         Field threshold, fraction of the peak rate (see :func:`field_labels`). Default 0.3.
     min_area : float, keyword-only
@@ -115,6 +115,15 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
         map whose values vary little (or a signed map, once shifted to a minimum of 0) is above 0.3 of
         its peak almost everywhere, and one field covering the arena has C_M = 1 and d_m ~ 1/3, hence
         b ~ 0.5, the border bar. Solstad's border fields cover a small part of the box.
+    wall_distance : (n_walls, ny, nx) float array, bins, optional, keyword-only
+        Distance from each bin centre to each real wall (:func:`gridstats.geometry.wall_distances` with
+        ``in_bins=True``), instead of the edges of the visited region. The agent's centre stays away from the
+        walls, so for each map a wall's bins are the visited bins less than one bin farther from it than the
+        visited bin nearest it; a bin's distance to the walls is ``min_w(D_w - Dmin_w) + 0.5`` (``D_w`` its
+        distance to wall w, ``Dmin_w`` that of the visited bin nearest w), so the wall's bins are 0.5 to 1.5 bin
+        away; d_m divides by the largest such distance over the visited bins plus 0.5 bin. On a rectangle with
+        one wall per side this is the default computation (to rounding) for an even number of visited rows and
+        columns (for an odd number the divisor is half a bin larger).
 
     Returns
     -------
@@ -122,8 +131,8 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
         ``border`` = (C_M - d_m) / (C_M + d_m) in [-1, 1]; ``border_cm``, C_M, the largest fraction of one
         wall's visited bins covered by one field; ``border_dm``, d_m, the rate-weighted mean distance of
         the field bins to the nearest wall (from the bin centre, so an edge bin is 0.5 bin away) divided by
-        half the shorter side of the visited region (in bins). NaN for maps without a field and for constant
-        maps.
+        half the shorter side of the visited region (in bins; with ``wall_distance``, see there). NaN for maps
+        without a field and for constant maps.
 
     References
     ----------
@@ -137,6 +146,28 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
     U = r.shape[0]
     kmax = int(n_fields.max()) if U else 0
     visited = np.isfinite(r)
+    if wall_distance is None:
+        cm, dist, half = _edge_walls(labels, visited, kmax)
+    else:
+        cm, dist, half = _real_walls(labels, visited, kmax, _check_wall_distance(wall_distance, (ny, nx)))
+    w = np.where(labels > 0, np.nan_to_num(r), 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dm = (w * dist).sum(axis=(-2, -1)) / w.sum(axis=(-2, -1)) / half
+        b = (cm - dm) / (cm + dm)
+    # A flat map is one "field" over everything; its score says nothing about borders.
+    with np.errstate(invalid="ignore"):
+        flat = ~(np.nanmax(np.where(np.isnan(r), -np.inf, r), axis=(-2, -1)) > np.nanmin(np.where(np.isnan(r), np.inf, r), axis=(-2, -1)))
+    none = (n_fields == 0) | flat
+    for a in (b, cm, dm):
+        a[none] = np.nan
+    return {"border": b.reshape(lead), "border_cm": cm.reshape(lead), "border_dm": dm.reshape(lead)}
+
+
+def _edge_walls(labels: NDArray[np.int64], visited: NDArray[np.bool_],
+                kmax: int) -> tuple[FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    """C_M (U,), each bin's distance to the nearest wall (U, ny, nx) and d_m's divisor (U,), in bins, with the
+    edges of each map's visited region as the walls."""
+    U, ny, nx = visited.shape
     # The walls are the edges of the visited region, not of the map: a robot's centre stays half its body away
     # from a wall (0.41 m for the Husky, the outer two bins of a 32-bin map of the 6.4 m arena), so the map's
     # outer rows and columns are never visited and no field could ever touch them.
@@ -165,17 +196,49 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
     dist = np.minimum(np.minimum(iy - top[:, None, None], bottom[:, None, None] + 1 - iy),
                       np.minimum(ix - left[:, None, None], right[:, None, None] + 1 - ix))
     half = np.minimum(bottom - top + 1, right - left + 1) / 2
-    w = np.where(labels > 0, np.nan_to_num(r), 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dm = (w * dist).sum(axis=(-2, -1)) / w.sum(axis=(-2, -1)) / half
-        b = (cm - dm) / (cm + dm)
-    # A flat map is one "field" over everything; its score says nothing about borders.
-    with np.errstate(invalid="ignore"):
-        flat = ~(np.nanmax(np.where(np.isnan(r), -np.inf, r), axis=(-2, -1)) > np.nanmin(np.where(np.isnan(r), np.inf, r), axis=(-2, -1)))
-    none = (n_fields == 0) | flat
-    for a in (b, cm, dm):
-        a[none] = np.nan
-    return {"border": b.reshape(lead), "border_cm": cm.reshape(lead), "border_dm": dm.reshape(lead)}
+    return cm, dist, half
+
+
+def _check_wall_distance(wall_distance: ArrayLike, shape: tuple[int, int]) -> FloatArray:
+    d = np.asarray(wall_distance, dtype=np.float64)
+    if d.ndim != 3 or d.shape[1:] != shape or d.shape[0] < 1:
+        raise GridstatsInputError(f"expected wall_distance of shape (n_walls, {shape[0]}, {shape[1]}) like the maps, "
+                                  f"got {d.shape}")  # fmt: skip
+    if not (np.isfinite(d) & (d >= 0)).all():
+        raise GridstatsInputError("expected wall_distance to hold finite distances >= 0 (bins), got "
+                                  f"{int((~(np.isfinite(d) & (d >= 0))).sum())} other values")  # fmt: skip
+    return d
+
+
+# A bin "within one bin" of a wall's nearest visited bin is less than 1 bin farther; rounding of the distances
+# (~1e-15 bin) must not let the next row of a straight wall in.
+_ONE_BIN = 1.0 - 1e-9
+
+
+def _real_walls(labels: NDArray[np.int64], visited: NDArray[np.bool_], kmax: int,
+                wall_distance: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    """As :func:`_edge_walls`, against the real walls (``wall_distance`` (W, ny, nx), bins)."""
+    U = visited.shape[0]
+    u = np.arange(U)
+    cm = np.zeros(U)
+    dist = np.full(visited.shape, np.inf)
+    key_all = u[:, None, None] * (kmax + 1) + labels
+    for d in wall_distance:  # one wall at a time: temporaries stay (U, ny, nx) whatever the number of walls
+        dw = np.where(visited, d, np.inf)
+        nearest = dw.min(axis=(-2, -1))  # inf for a map without a visited bin
+        with np.errstate(invalid="ignore"):
+            rel = dw - nearest[:, None, None]  # inf where unvisited, NaN in an empty map
+            on_wall = rel < _ONE_BIN
+        counts = np.bincount(key_all[on_wall], minlength=U * (kmax + 1)).reshape(U, kmax + 1)[:, 1:]
+        n_wall = on_wall.sum(axis=(-2, -1))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cov = np.where(n_wall[:, None] > 0, counts / n_wall[:, None], 0.0)
+        if kmax:
+            cm = np.maximum(cm, cov.max(axis=1))
+        dist = np.fmin(dist, rel + 0.5)
+    dist = np.where(visited, dist, 0.0)  # unvisited bins carry no weight; 0 keeps 0 * distance finite
+    half = np.where(visited, dist, -np.inf).max(axis=(-2, -1)) + 0.5
+    return cm, dist, half
 
 
 def _first_true(mask: NDArray[np.bool_]) -> NDArray[np.intp]:

@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
 from ._atomic import write_bytes
-from ._validation import Extent
+from ._validation import Extent, GridstatsInputError
 
 __all__ = ["ratemap_grid", "sac_grid", "polar_grid", "spacing_histogram", "share_histogram", "save_figure"]
 
@@ -43,7 +43,7 @@ def _cmap(name: str) -> Colormap:
 
 
 def ratemap_grid(maps: ArrayLike, titles: Sequence[str], *, extent: Extent | None = None, ncols: int = 4,
-                 suptitle: str | None = None) -> Figure:  # fmt: skip
+                 suptitle: str | None = None, outline: Sequence[ArrayLike] = ()) -> Figure:  # fmt: skip
     """Grid of rate maps.
 
     Parameters
@@ -55,16 +55,28 @@ def ratemap_grid(maps: ArrayLike, titles: Sequence[str], *, extent: Extent | Non
         Axis coordinates; default bins.
     ncols : int, keyword-only
     suptitle : str, optional, keyword-only
+    outline : sequence of (V, 2) float arrays, metres, keyword-only
+        Closed polygons drawn over every map (the arena's boundary and holes, :mod:`gridstats.geometry`), in
+        the coordinates of ``extent`` (x to the right, y up, as the maps); needs ``extent``. Default none.
 
     Returns
     -------
     fig : matplotlib.figure.Figure
     """
     maps = np.asarray(maps, dtype=np.float64)
+    if len(outline) and extent is None:
+        raise GridstatsInputError("expected an extent in metres with outline=, got none; the outline is in metres")
     fig, axes = _layout(len(maps), ncols)
     ext = None if extent is None else (extent[0][0], extent[0][1], extent[1][0], extent[1][1])
     for ax, m, t in zip(axes, maps, titles, strict=True):
         ax.imshow(m, origin="lower", cmap=_cmap("viridis"), extent=ext, interpolation="nearest")
+        if len(outline) and ext is not None:
+            for poly in outline:
+                p = np.asarray(poly, dtype=np.float64)
+                # clip_on=False: a boundary on the extent's edge (a circle's touching points) is drawn whole.
+                ax.plot(np.append(p[:, 0], p[0, 0]), np.append(p[:, 1], p[0, 1]), color="k", lw=0.8, clip_on=False)
+            ax.set_xlim(ext[0], ext[1])  # the outline must not widen the axes beyond the map
+            ax.set_ylim(ext[2], ext[3])
         ax.set_title(t, fontsize=8)
         ax.set_xticks([])
         ax.set_yticks([])

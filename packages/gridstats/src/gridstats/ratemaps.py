@@ -15,6 +15,7 @@ from scipy import ndimage, sparse
 
 from ._binning import bin_index, default_extent, split_samples
 from ._validation import FloatArray, check_positive, warn
+from .geometry import Geometry, free_mask
 from .settings import ScoreSettings
 
 __all__ = ["ratemaps", "default_extent", "smooth_maps", "binned_sums", "accumulate"]
@@ -149,6 +150,7 @@ def ratemaps(
     extent: ArrayLike | None = None,
     sigma: float = 0.0,
     min_occupancy: int = 1,
+    geometry: Geometry | None = None,
     return_occupancy: bool = False,
 ) -> FloatArray | tuple[FloatArray, NDArray[np.integer]]:
     """Mean activation of every unit in each spatial bin.
@@ -161,18 +163,22 @@ def ratemaps(
         Activation of each unit at each sample, with the same leading shape as ``positions``. Without
         the unit axis a single map is returned.
     settings : ScoreSettings, optional, keyword-only
-        Binning, extent, smoothing and occupancy in one object (:class:`gridstats.ScoreSettings`; its head-direction
-        and gridness fields are not used here), instead of the four keywords below.
+        Binning, extent, smoothing, occupancy and geometry in one object (:class:`gridstats.ScoreSettings`; its
+        head-direction and gridness fields are not used here), instead of the five keywords below.
     bins : int or (ny, nx) ints, keyword-only
         Number of bins along y and x (an int gives square binning). Default 32.
     extent : ((xmin, xmax), (ymin, ymax)) floats, metres, keyword-only
-        Arena covered by the maps. Default: the min and max of the finite positions. Samples outside
+        Arena covered by the maps. Default: the geometry's ``extent_m`` when there is a geometry, else the
+        min and max of the finite positions. Samples outside
         the extent are dropped (with one warning). A sample on the upper edge goes to the last bin.
     sigma : float, bins, keyword-only
         Standard deviation of an optional NaN-aware Gaussian smoothing (see :func:`smooth_maps`).
         Default 0 (no smoothing).
     min_occupancy : int, samples, keyword-only
         Bins with fewer samples are unvisited (NaN). Default 1.
+    geometry : Geometry, optional, keyword-only
+        The arena's free area (:func:`gridstats.geometry.parse_geometry`): bins whose centre lies outside it
+        are NaN (before smoothing, so they never enter a smoothed value), whatever their samples.
     return_occupancy : bool, keyword-only
         Also return the number of samples per bin.
 
@@ -198,7 +204,8 @@ def ratemaps(
            [nan,  3.]])
     """
     pos, act, single = split_samples(positions, activations)
-    s = ScoreSettings.from_keywords(settings, bins=bins, extent=extent, sigma=sigma, min_occupancy=min_occupancy)
+    s = ScoreSettings.from_keywords(settings, bins=bins, extent=extent, sigma=sigma, min_occupancy=min_occupancy,
+                                    geometry=geometry)  # fmt: skip
     ny, nx = s.bins
     nonfinite_pos = int((~np.isfinite(pos).all(axis=1)).sum())
     if nonfinite_pos:
@@ -209,7 +216,9 @@ def ratemaps(
     if outside:
         warn(f"positions: {outside} samples outside the extent {ext} were dropped")
     sums, counts = binned_sums(index, act, ny * nx)
-    maps, occupancy = maps_from_sums(sums, counts, (ny, nx), min_occupancy=s.min_occupancy, sigma=s.sigma, act=act)
+    free = None if s.geometry is None else free_mask(s.geometry, ext, s.bins)
+    maps, occupancy = maps_from_sums(sums, counts, (ny, nx), min_occupancy=s.min_occupancy, sigma=s.sigma, act=act,
+                                     free=free)  # fmt: skip
     if single:
         maps = maps[0]
         if occupancy.ndim == 3:
@@ -218,8 +227,12 @@ def ratemaps(
 
 
 def maps_from_sums(sums: FloatArray, counts: NDArray[np.integer], shape: tuple[int, int], *, min_occupancy: int = 1,
-                   sigma: float = 0.0, act: NDArray[np.floating] | None = None) -> tuple[FloatArray, NDArray[np.integer]]:  # fmt: skip
-    """Rate maps (U, ny, nx) and occupancy from :func:`binned_sums` output (see :func:`ratemaps`)."""
+                   sigma: float = 0.0, act: NDArray[np.floating] | None = None,
+                   free: NDArray[np.bool_] | None = None) -> tuple[FloatArray, NDArray[np.integer]]:  # fmt: skip
+    """Rate maps (U, ny, nx) and occupancy from :func:`binned_sums` output (see :func:`ratemaps`).
+
+    ``free`` (ny, nx): the bins of the free area (:func:`gridstats.geometry.free_mask`); the others are NaN.
+    """
     ny, nx = shape
     if counts.ndim == 2:
         n_bad = "some" if act is None else int((~np.isfinite(act)).sum())
@@ -227,6 +240,9 @@ def maps_from_sums(sums: FloatArray, counts: NDArray[np.integer], shape: tuple[i
     with np.errstate(invalid="ignore", divide="ignore"):
         maps = sums / counts
     maps[np.broadcast_to(counts < int(min_occupancy), maps.shape)] = np.nan
+    if free is not None:
+        # Before smoothing: a bin outside the free area (a wall, an obstacle) must not lend its rate to others.
+        maps[:, ~free.reshape(-1)] = np.nan
     maps = maps.reshape(-1, ny, nx)
     if sigma:
         maps = smooth_maps(maps, sigma=sigma)

@@ -69,7 +69,8 @@ def make_figures(
         Existing directory; figures are ``<name>.png`` and ``<name>.pdf``.
     settings : ScoreSettings, optional, keyword-only
         As used for the table (its extent is ``data["extent"]``; ``nan_mode``: how the SAC figure treats
-        unvisited bins), instead of the four keywords below.
+        unvisited bins; with a ``geometry``, the rate maps are NaN outside its free area and show its outline),
+        instead of the four keywords below.
     bins, sigma, hd_bins, nan_mode : keyword-only
         As used for the table.
 
@@ -94,6 +95,8 @@ def make_figures(
 def _make_figures(data: Mapping[str, Any], table: pa.Table, top: int, out_dir: Path,
                   s: ScoreSettings) -> dict[str, list[Path]]:  # fmt: skip
     ext = s.extent_of(data["positions"])
+    # The arena's outline on every rate map (not on the autocorrelograms: their axes are shifts, not places).
+    outline = () if s.geometry is None else (s.geometry.boundary_m, *s.geometry.holes_m)
     col = {k: np.asarray(table[k]) for k in table.column_names if k != "class"}
     cls = table["class"].to_pylist()
     out = {}
@@ -102,7 +105,8 @@ def _make_figures(data: Mapping[str, Any], table: pa.Table, top: int, out_dir: P
         maps = ratemaps(data["positions"], data["activations"][:, idx], settings=s)
         titles = [f"u{u} {cls[u]}\ng60 {col['score_60'][u]:.2f} g90 {col['score_90'][u]:.2f} sp {_m(col['spacing'][u])}"
                   for u in idx]  # fmt: skip
-        fig = ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by 60° gridness (classified grid first)")
+        fig = ratemap_grid(maps, titles, extent=ext, outline=outline,
+                           suptitle="Rate maps, top units by 60° gridness (classified grid first)")
         out["grid_ratemaps"] = save_figure(fig, out_dir / "grid_ratemaps")
         fig = sac_grid(autocorrelograms(maps, nan_mode=s.nan_mode), titles, suptitle="Autocorrelograms, top units by 60° gridness (classified grid first)")
         out["grid_sacs"] = save_figure(fig, out_dir / "grid_sacs")
@@ -110,7 +114,8 @@ def _make_figures(data: Mapping[str, Any], table: pa.Table, top: int, out_dir: P
     if idx.size:
         maps = ratemaps(data["positions"], data["activations"][:, idx], settings=s)
         titles = [f"u{u} {cls[u]}\nb {col['border'][u]:.2f} cM {col['border_cm'][u]:.2f}" for u in idx]
-        fig = ratemap_grid(maps, titles, extent=ext, suptitle="Rate maps, top units by border score (classified border first)")
+        fig = ratemap_grid(maps, titles, extent=ext, outline=outline,
+                           suptitle="Rate maps, top units by border score (classified border first)")
         out["border_ratemaps"] = save_figure(fig, out_dir / "border_ratemaps")
     if data.get("headings") is not None:
         idx = _top(col["mvl"], top, col["is_hd"])
@@ -131,6 +136,31 @@ def _make_figures(data: Mapping[str, Any], table: pa.Table, top: int, out_dir: P
         fig = share_histogram(col["hex_share"], col["hex_share"][above])
         out["hex_share_histogram"] = save_figure(fig, out_dir / "hex_share_histogram")
     return out
+
+
+def _geometry_note(config: Mapping[str, Any]) -> str:
+    """What the page says of the arena: nothing without a geometry (the page is then as it always was)."""
+    g = config.get("geometry")
+    if not isinstance(g, Mapping):
+        return ""
+    return (f"; arena geometry: {html.escape(str(g.get('shape')))}, {len(g.get('holes_m', []))} holes, "
+            f"{len(g.get('walls_m', []))} walls (bins outside the free area are blank; border scores against its walls)")
+
+
+def _brief(x: Any) -> Any:
+    """The metadata for the page, each geometry's polygons replaced by their vertex counts (they would fill it)."""
+    if isinstance(x, dict):
+        return {k: _brief_geometry(v) if k == "geometry" and isinstance(v, dict) else _brief(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_brief(v) for v in x]
+    return x
+
+
+def _brief_geometry(g: dict[str, Any]) -> dict[str, Any]:
+    def count(v: Any) -> Any:
+        return f"<{len(v)} points>" if v and isinstance(v[0], list) and not isinstance(v[0][0], list) else [count(p) for p in v]
+
+    return {k: count(v) if k in ("boundary_m", "holes_m", "walls_m") and isinstance(v, list) else v for k, v in g.items()}
 
 
 def _m(v: float) -> str:
@@ -193,7 +223,8 @@ def write_report(data: Mapping[str, Any], table: pa.Table, figures: Mapping[str,
         "pre{background:#f4f4f4;padding:1em;font-size:11px}</style></head><body>",
         f"<h1>gridstats report: {html.escape(Path(data['path']).name)}</h1>",
         f"<p>{meta['config']['n_units']} units, {meta['config']['n_samples']} samples, "
-        f"{meta['config']['bins'][0]}×{meta['config']['bins'][1]} bins over extent {meta['config']['extent']} m.</p>",
+        f"{meta['config']['bins'][0]}×{meta['config']['bins'][1]} bins over extent {meta['config']['extent']} m"
+        + _geometry_note(meta["config"]) + ".</p>",
         *head,
         "<h2>Classes</h2><ul>" + "".join(f"<li>{k}: {v}</li>" for k, v in counts.items()) + "</ul>",
     ]
@@ -208,5 +239,5 @@ def write_report(data: Mapping[str, Any], table: pa.Table, figures: Mapping[str,
     parts.append("<h2>Scores</h2><table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>")
     parts.extend("<tr>" + "".join(f"<td>{_fmt(r[c])}</td>" for c in cols) + "</tr>" for r in rows)
     parts.append("</table><h2>Configuration and versions</h2>")
-    parts.append(f"<pre>{html.escape(json.dumps(meta, indent=1)[:20000])}</pre></body></html>")
+    parts.append(f"<pre>{html.escape(json.dumps(_brief(meta), indent=1)[:20000])}</pre></body></html>")
     return write_bytes("\n".join(parts).encode(), Path(out_dir) / "report.html")

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from ._binning import default_extent
 from ._validation import Extent, GridstatsInputError, check_bins, check_extent, check_positive
+from .geometry import Geometry, parse_geometry
 
 __all__ = ["ScoreSettings", "NanMode"]
 
@@ -53,6 +54,11 @@ class ScoreSettings:
         How the autocorrelogram treats unvisited bins (:func:`gridstats.autocorrelograms`). Default "exclude".
     min_max : bool
         Sargolini et al.'s min/max gridness instead of the means (:func:`gridstats.grid_scores`). Default False.
+    geometry : Geometry or None
+        The arena's walls and free area (:mod:`gridstats.geometry`; a mapping or JSON text is parsed with
+        :func:`gridstats.geometry.parse_geometry`). With it, bins outside the free area are NaN in every rate
+        map, border scores are measured against its walls, and a None extent means its ``extent_m``. Default
+        None: the arena is the rectangle ``extent`` and the walls are the edges of the visited region.
     """
 
     bins: tuple[int, int]
@@ -62,6 +68,7 @@ class ScoreSettings:
     hd_bins: int
     nan_mode: NanMode
     min_max: bool
+    geometry: Geometry | None
 
     def __init__(
         self,
@@ -73,6 +80,7 @@ class ScoreSettings:
         hd_bins: int = 36,
         nan_mode: str = "exclude",
         min_max: bool = False,
+        geometry: Geometry | Mapping[str, Any] | str | None = None,
     ) -> None:
         # In the order score() met them before they were gathered here, so that each message is the same.
         values: dict[str, Any] = {"bins": check_bins(bins), "extent": None if extent is None else check_extent(extent)}
@@ -82,6 +90,7 @@ class ScoreSettings:
         if nan_mode not in ("exclude", "zero"):
             raise GridstatsInputError(f"expected nan_mode 'exclude' or 'zero', got {nan_mode!r}")
         values.update(min_occupancy=int(min_occupancy), hd_bins=int(hd_bins), nan_mode=nan_mode, min_max=bool(min_max))
+        values["geometry"] = None if geometry is None else parse_geometry(geometry)
         for name, value in values.items():
             object.__setattr__(self, name, value)  # frozen: the one place the fields are set
 
@@ -120,27 +129,40 @@ class ScoreSettings:
         return settings
 
     def extent_of(self, positions: ArrayLike) -> Extent:
-        """The extent of maps of ``positions``: this one, or the positions' min and max when it is None."""
-        return default_extent(positions) if self.extent is None else self.extent
+        """The extent of maps of ``positions``: this one; when it is None, the geometry's ``extent_m``, else the
+        positions' min and max."""
+        if self.extent is not None:
+            return self.extent
+        return self.geometry.extent_m if self.geometry is not None else default_extent(positions)
 
     def resolve(self, positions: ArrayLike) -> ScoreSettings:
-        """These settings with the extent filled in (the positions' min and max) when it is None."""
+        """These settings with the extent filled in (:meth:`extent_of`) when it is None."""
         if self.extent is not None:
             return self
-        return dataclasses.replace(self, extent=default_extent(positions))
+        return dataclasses.replace(self, extent=self.extent_of(positions))
 
     def to_dict(self) -> dict[str, Any]:
-        """``dataclasses.asdict`` as JSON values (pairs as lists): the ``config`` of a table's metadata."""
-        return _lists(dataclasses.asdict(self))
+        """``dataclasses.asdict`` as JSON values (pairs as lists): the ``config`` of a table's metadata.
+
+        ``geometry`` (the whole block) is there only when there is one, so that settings without a geometry
+        are recorded as they were before it existed.
+        """
+        d = _lists(dataclasses.asdict(self))
+        if d["geometry"] is None:
+            del d["geometry"]
+        return d
 
     def differences(self, recorded: Mapping[str, Any]) -> list[str]:
         """Each setting in which ``recorded`` (a :meth:`to_dict`, e.g. shuffle thresholds' ``settings``) differs.
 
-        Extent and sigma count as the same within a relative 1e-12. Returns ``"<key> <recorded> (shuffles) vs
-        <own>"`` per difference, in field order; empty when the settings are the same.
+        Extent and sigma count as the same within a relative 1e-12, the geometry only when equal (and named by
+        its shape). Returns ``"<key> <recorded> (shuffles) vs <own>"`` per difference, in field order; empty when
+        the settings are the same.
         """
         diff = []
         for k, v in self.to_dict().items():
+            if k == "geometry":
+                continue
             t = recorded.get(k)
             if k in _CLOSE and t is not None:
                 same = np.allclose(np.asarray(t, dtype=np.float64), np.asarray(v, dtype=np.float64), rtol=1e-12, atol=0)
@@ -148,6 +170,11 @@ class ScoreSettings:
                 same = t == v
             if not same:
                 diff.append(f"{k} {t!r} (shuffles) vs {v!r}")
+        mine, theirs = self.geometry, recorded.get("geometry")
+        if (None if mine is None else mine.to_dict()) != theirs:
+            # The polygons are too long for a message: name each side's shape.
+            shape = theirs.get("shape", "?") if isinstance(theirs, Mapping) else theirs
+            diff.append(f"geometry {shape!r} (shuffles) vs {None if mine is None else mine.shape!r}")
         return diff
 
 

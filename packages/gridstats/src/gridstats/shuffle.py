@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._binning import bin_index, split_samples
 from ._validation import FloatArray, GridstatsInputError, GridstatsWarning
 from .fields import border_scores
+from .geometry import Geometry, free_mask, wall_distances
 from .gridness import grid_scores
 from .headdirection import hd_scores
 from .information import spatial_information
@@ -54,6 +55,7 @@ def shuffle_thresholds(
     hd_bins: int = 36,
     nan_mode: str = "exclude",
     min_max: bool = False,
+    geometry: Geometry | None = None,
     percentiles: Sequence[float] = (95, 99),
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
@@ -76,8 +78,8 @@ def shuffle_thresholds(
     seed : int, keyword-only
         Seed of the ``numpy.random.Generator`` drawing the lags; returned with them. Default 0.
     settings : ScoreSettings, optional, keyword-only
-        The rate-map, head-direction and gridness options in one object, instead of the seven keywords below.
-    bins, extent, sigma, min_occupancy, hd_bins, nan_mode, min_max : keyword-only
+        The rate-map, head-direction and gridness options in one object, instead of the eight keywords below.
+    bins, extent, sigma, min_occupancy, hd_bins, nan_mode, min_max, geometry : keyword-only
         Rate maps and gridness exactly as for :func:`gridstats.score`, which must be given the same
         values (it checks the ``settings`` recorded here): a null built from unsmoothed maps would
         judge smoothed scores against the wrong bar.
@@ -91,7 +93,8 @@ def shuffle_thresholds(
     thresholds : dict
         ``per_unit[score][p]`` (U,) and ``population[score][p]`` (float) for each score in
         ``NULL_SCORES``, with ``seed``, ``n_shuffles``, ``min_shift``, the ``shifts`` used and the
-        ``settings`` (bins, extent, sigma, min_occupancy, hd_bins, nan_mode, min_max) of the null maps.
+        ``settings`` (bins, extent, sigma, min_occupancy, hd_bins, nan_mode, min_max, and geometry when there is
+        one) of the null maps.
     """
     pos, act, _ = split_samples(positions, activations)
     T = pos.shape[0]
@@ -107,8 +110,12 @@ def shuffle_thresholds(
     rng = np.random.default_rng(int(seed))
     shifts = rng.integers(min_shift, T - min_shift + 1, size=int(n_shuffles))
     s = ScoreSettings.from_keywords(settings, bins=bins, extent=extent, sigma=sigma, min_occupancy=min_occupancy,
-                                    hd_bins=hd_bins, nan_mode=nan_mode, min_max=min_max).resolve(pos)  # fmt: skip
+                                    hd_bins=hd_bins, nan_mode=nan_mode, min_max=min_max,
+                                    geometry=geometry).resolve(pos)  # fmt: skip
     (ny, nx), ext = s.bins, s.extent_of(pos)
+    walls: tuple[NDArray[np.bool_], FloatArray] | None = None
+    if s.geometry is not None:  # rasterised once for every shuffle
+        walls = free_mask(s.geometry, ext, s.bins), wall_distances(s.geometry, ext, s.bins, in_bins=True)
     index = bin_index(pos, ext, ny, nx)
     hd = None if headings is None else np.asarray(headings, dtype=np.float64).reshape(-1)
     null = {k: np.full((int(n_shuffles), act.shape[1]), np.nan) for k in NULL_SCORES}
@@ -116,7 +123,7 @@ def shuffle_thresholds(
         # Degenerate maps warn once when the real data are scored, not once per shuffle.
         warnings.simplefilter("ignore", GridstatsWarning)
         for i, lag in enumerate(shifts):
-            _one_shuffle(i, int(lag), index, act, s, hd, null)
+            _one_shuffle(i, int(lag), index, act, s, hd, null, walls)
             if progress is not None:
                 progress(i + 1, int(n_shuffles))
     return {
@@ -131,18 +138,21 @@ def shuffle_thresholds(
 
 
 def _one_shuffle(i: int, lag: int, index: NDArray[np.int64], act: NDArray[np.floating], s: ScoreSettings,
-                 hd: FloatArray | None, null: dict[str, FloatArray]) -> None:  # fmt: skip
-    """Scores of shuffle ``i`` (``lag`` samples) into row ``i`` of each array in ``null``."""
+                 hd: FloatArray | None, null: dict[str, FloatArray],
+                 walls: tuple[NDArray[np.bool_], FloatArray] | None = None) -> None:  # fmt: skip
+    """Scores of shuffle ``i`` (``lag`` samples) into row ``i`` of each array in ``null``; ``walls``: the free
+    mask and the wall distances (bins) of the geometry, when there is one."""
     (ny, nx), ext = s.bins, s.extent
     # Pair activation t with position t + lag: roll the bin index rather than copy the activations.
     sums, counts = binned_sums(np.roll(index, -lag), act, ny * nx)
     # The same map builder and options as score(), so the null matches the scores it judges.
-    maps, occ = maps_from_sums(sums, counts, (ny, nx), min_occupancy=s.min_occupancy, sigma=s.sigma)
+    free, wall_distance = (None, None) if walls is None else walls
+    maps, occ = maps_from_sums(sums, counts, (ny, nx), min_occupancy=s.min_occupancy, sigma=s.sigma, free=free)
     if ny == nx:  # as in score(): non-square maps have no gridness (their rows stay NaN)
         g = grid_scores(maps, extent=ext, nan_mode=s.nan_mode, min_max=s.min_max)
         null["score_60"][i] = g["score_60"]
         null["score_90"][i] = g["score_90"]
-    null["border"][i] = border_scores(maps)["border"]
+    null["border"][i] = border_scores(maps, wall_distance=wall_distance)["border"]
     null["spatial_info"][i] = spatial_information(maps, occ)
     if hd is not None:
         null["mvl"][i] = hd_scores(np.roll(hd, -lag), act, bins=s.hd_bins, rayleigh=False)["mvl"]

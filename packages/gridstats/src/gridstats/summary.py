@@ -51,7 +51,8 @@ def headline(table: pa.Table, *, side_m: float, decoded_positions: ArrayLike | N
         ``median_spacing_above_null_frac`` (of ``side_m``); ``n_grid``, ``n_border``, ``n_hd`` (classes);
         ``n_above_null_border``, ``n_above_null_hd``; ``null_file`` (the null files joined by " and "),
         ``null_files`` (their list) and ``n_shuffles`` (the nulls behind the bars); and, with
-        positions, ``median_decoding_error_cm`` and ``mean_decoding_error_cm``.
+        positions, ``median_decoding_error_cm`` and ``mean_decoding_error_cm``; with an arena geometry (the
+        table's ``config.geometry_shape``), ``geometry_shape`` (absent without one).
     """
     col = {k: np.asarray(table[k]) for k in table.column_names if k != "class"}
     classes = table["class"].to_pylist()
@@ -79,6 +80,9 @@ def headline(table: pa.Table, *, side_m: float, decoded_positions: ArrayLike | N
         "n_shuffles": int((meta.get("shuffle") or {}).get("n_shuffles") or 0),
     }
     out["median_spacing_above_null_frac"] = out["median_spacing_above_null_m"] / float(side_m)
+    shape = (meta.get("config") or {}).get("geometry_shape")
+    if shape is not None:  # only then: a summary without a geometry holds what it always did
+        out["geometry_shape"] = shape
     if decoded_positions is not None and positions is not None:
         err = np.linalg.norm(np.asarray(decoded_positions, np.float64) - np.asarray(positions, np.float64), axis=-1)
         err = err[np.isfinite(err)] * 100.0
@@ -103,6 +107,9 @@ def format_headline(s: Mapping[str, Any]) -> str:
     nulls += [f"null file {f}" for f in files]
     # each null has its own percentile and a unit must beat them all: the bar is the largest, not a pooled one
     lines.append("null threshold: 95th percentile of " + (" and of ".join(nulls) if nulls else "no null (fixed bar only)"))
+    if s.get("geometry_shape") is not None:
+        lines.append(f"arena geometry: {s['geometry_shape']} (maps NaN outside its free area, border scores "
+                     "against its walls)")
     if "median_decoding_error_cm" in s:
         lines.append(f"median position decoding error: {s['median_decoding_error_cm']:.1f} cm "
                      f"(mean {s['mean_decoding_error_cm']:.1f} cm)")

@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._binning import bin_index, split_samples
 from ._validation import FloatArray, GridstatsInputError, warn
 from .fields import border_scores, field_labels, spatial_coherence
+from .geometry import Geometry, free_mask, wall_distances
 from .gridness import grid_scores
 from .headdirection import hd_from_sums, hd_index
 from .information import spatial_information
@@ -186,6 +187,7 @@ def score(
     hd_bins: int = 36,
     nan_mode: str = "exclude",
     min_max: bool = False,
+    geometry: Geometry | None = None,
     thresholds: Thresholds | None = None,
     null: NullThresholds | None = None,
     shuffle: Mapping[str, Any] | None = None,
@@ -202,7 +204,7 @@ def score(
         Leading shape ``(T,)`` or ``(N, steps)``, as ``positions``.
     settings : ScoreSettings, optional, keyword-only
         Every rate-map, head-direction and gridness option in one object (:class:`gridstats.ScoreSettings`),
-        instead of the seven keywords below (which build one; giving both is an error).
+        instead of the eight keywords below (which build one; giving both is an error).
     bins, extent, sigma, min_occupancy : keyword-only
         Rate-map binning, smoothing and least samples per visited bin (see :func:`gridstats.ratemaps`);
         the extent defaults to the positions' min and max. Non-square maps (``bins=(ny, nx)``, ny != nx) get NaN
@@ -212,6 +214,11 @@ def score(
         Direction bins (see :func:`gridstats.hd_scores`). Default 36.
     nan_mode, min_max : keyword-only
         Gridness options (see :func:`gridstats.grid_scores`).
+    geometry : Geometry, optional, keyword-only
+        The arena (:mod:`gridstats.geometry`): bins outside its free area are NaN in every map, the border
+        scores are measured against its walls (:func:`gridstats.border_scores` with ``wall_distance``), and the
+        extent defaults to its ``extent_m``. Recorded in the metadata (``config.geometry`` and
+        ``config.geometry_shape``).
     thresholds : Thresholds, optional, keyword-only
         Classification thresholds; default ``Thresholds()``.
     null, shuffle : dict, optional, keyword-only
@@ -239,9 +246,13 @@ def score(
     if single:
         act = act.reshape(-1, 1)
     s = ScoreSettings.from_keywords(settings, bins=bins, extent=extent, sigma=sigma, min_occupancy=min_occupancy,
-                                    hd_bins=hd_bins, nan_mode=nan_mode, min_max=min_max).resolve(pos)  # fmt: skip
+                                    hd_bins=hd_bins, nan_mode=nan_mode, min_max=min_max,
+                                    geometry=geometry).resolve(pos)  # fmt: skip
     ny, nx = s.bins
     ext = s.extent_of(pos)
+    free = walls = None
+    if s.geometry is not None:
+        free, walls = free_mask(s.geometry, ext, s.bins), wall_distances(s.geometry, ext, s.bins, in_bins=True)
     # One pass over the activations bins them by place and, with headings, by direction.
     binnings = [(bin_index(pos, ext, ny, nx), ny * nx)]
     if headings is not None:
@@ -258,7 +269,8 @@ def score(
     if shuffle is not None:
         _check_shuffle_settings(shuffle, s)
     sums, counts = results[0]
-    maps, occupancy = maps_from_sums(sums, counts, (ny, nx), sigma=s.sigma, min_occupancy=s.min_occupancy, act=act)
+    maps, occupancy = maps_from_sums(sums, counts, (ny, nx), sigma=s.sigma, min_occupancy=s.min_occupancy, act=act,
+                                     free=free)  # fmt: skip
     U = maps.shape[0]
     if ny == nx:
         g = grid_scores(maps, extent=ext, nan_mode=s.nan_mode, min_max=s.min_max, with_hexagonality=True)
@@ -275,7 +287,7 @@ def score(
     cols["n_peaks"] = g["n_peaks"].astype(np.int64)
     cols["n_fields"] = field_labels(maps)[1]
     cols["coherence"] = spatial_coherence(maps)
-    cols.update(border_scores(maps))
+    cols.update(border_scores(maps, wall_distance=walls))
     cols["spatial_info"] = spatial_information(maps, occupancy)
     occ = occupancy if occupancy.ndim == 2 else occupancy
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -292,8 +304,11 @@ def score(
         for name, per in shuffle["per_unit"].items():
             for p, v in per.items():
                 cols[f"{name}_p{p}"] = np.asarray(v, dtype=np.float64)
+    config = {**s.to_dict(), "n_samples": int(pos.shape[0]), "n_units": U}
+    if s.geometry is not None:  # only then: a table without a geometry records what it always did
+        config["geometry_shape"] = s.geometry.shape
     meta = {
-        "config": {**s.to_dict(), "n_samples": int(pos.shape[0]), "n_units": U},
+        "config": config,
         "thresholds": dataclasses.asdict(t),
         "null": null,
         "shuffle": None if shuffle is None else {k: shuffle.get(k) for k in ("seed", "n_shuffles", "min_shift", "shifts",
