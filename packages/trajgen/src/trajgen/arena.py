@@ -12,11 +12,14 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from trajgen.config import ArenaConfig, EnvConfig, ObstacleConfig
 from trajgen.errors import ConfigError
+
+if TYPE_CHECKING:  # trajgen.config checks an arena through this module, so this one must not import it back
+    from trajgen.config import ArenaConfig, EnvConfig, InnerWallConfig, ObstacleConfig
 
 #: Sides of the polygon that stands for a cylinder's footprint (circumscribed, so it holds the cylinder).
 CYLINDER_SEGMENTS = 32
@@ -303,15 +306,18 @@ def boundary_of(arena: ArenaConfig) -> np.ndarray:
     return poly if area > 0 else poly[::-1]
 
 
-def hole_of(item: object) -> np.ndarray:
-    """The footprint (k,) complex, m, counter-clockwise, of an inner wall or an obstacle."""
-    if isinstance(item, ObstacleConfig):
-        c = complex(*item.centre)
-        if item.kind == "cylinder":
-            return _ring(c, item.radius_m, CYLINDER_SEGMENTS, 0.0)
-        return _rectangle(c, item.size_m[0], item.size_m[1], item.yaw_rad)
-    a, b = complex(*item.start), complex(*item.end)  # type: ignore[attr-defined]
-    return _rectangle((a + b) / 2, abs(b - a), item.thickness_m, math.atan2((b - a).imag, (b - a).real))  # type: ignore[attr-defined]
+def obstacle_footprint(item: ObstacleConfig) -> np.ndarray:
+    """The footprint (k,) complex, m, counter-clockwise, of a box or a cylinder."""
+    c = complex(*item.centre)
+    if item.kind == "cylinder":
+        return _ring(c, item.radius_m, CYLINDER_SEGMENTS, 0.0)
+    return _rectangle(c, item.size_m[0], item.size_m[1], item.yaw_rad)
+
+
+def wall_footprint(item: InnerWallConfig) -> np.ndarray:
+    """The footprint (4,) complex, m, counter-clockwise, of an inner wall."""
+    a, b = complex(*item.start), complex(*item.end)
+    return _rectangle((a + b) / 2, abs(b - a), item.thickness_m, math.atan2((b - a).imag, (b - a).real))
 
 
 def _walls(arena: ArenaConfig, boundary: np.ndarray, holes: list[np.ndarray]) -> tuple[np.ndarray, ...]:
@@ -342,7 +348,7 @@ def _distance_to_ring(ring: np.ndarray, z: np.ndarray) -> np.ndarray:
 def polygons_of(arena: ArenaConfig) -> tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     """The boundary, holes and walls of ``arena`` (complex arrays, m); ConfigError for a hole outside it."""
     boundary = boundary_of(arena)
-    holes = [hole_of(w) for w in arena.walls] + [hole_of(o) for o in arena.obstacles]
+    holes = [wall_footprint(w) for w in arena.walls] + [obstacle_footprint(o) for o in arena.obstacles]
     names = [f"arena.walls[{i}]" for i in range(len(arena.walls))]
     names += [f"arena.obstacles[{i}]" for i in range(len(arena.obstacles))]
     b0, b1 = boundary, np.roll(boundary, -1)

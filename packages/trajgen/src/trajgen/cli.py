@@ -32,7 +32,7 @@ app = typer.Typer(
     name="trajgen",
     help=(
         "Husky trajectory datasets: drive a Clearpath Husky (pybullet physics, or a kinematic unicycle) in a "
-        "walled square with a wall-avoiding random policy, and write sharded, checksummed Parquet/HDF5 "
+        "walled arena (a square, rectangle, circle or polygon, with inner walls and obstacles if asked) with a wall-avoiding random policy, and write sharded, checksummed Parquet/HDF5 "
         "datasets with a 70/30 train/eval split, a manifest and a dataset card. The format is datasets/FORMAT.md."
     ),
     add_completion=False,
@@ -72,6 +72,7 @@ def build_config(
         if not isinstance(data, dict):
             raise ConfigError(f"--config: expected a JSON object, got {type(data).__name__}")
     cfg = from_dict(GenerationConfig, data)
+    cfg = _with_arena(cfg, options.pop("arena_file", None), options.pop("arena", None), options.pop("arena_size", None))
     paths = {
         "format": "format",
         "shards": "n_shards",
@@ -86,6 +87,7 @@ def build_config(
         "noise": "env.noise.enabled",
         "latency_steps": "env.noise.latency_steps",
         "physics_timestep": "env.physics.timestep_s",
+        "start_region": "env.start_region",
     }
     for key, value in options.items():
         if value is not None:
@@ -97,6 +99,59 @@ def build_config(
         cfg = replace_path(cfg, key.strip(), _parse_value(value))
     # re-run validation of every section after the replacements
     return from_dict(GenerationConfig, dataclasses.asdict(cfg))
+
+
+def read_arena_file(path: Path) -> dict:
+    """The mapping of :class:`~trajgen.config.ArenaConfig` fields in the YAML or JSON file ``path``."""
+    from trajgen.dataset.checks import describe_path
+
+    if not Path(path).is_file():
+        raise ConfigError(f"--arena-file: expected a YAML or JSON file, got {path} {describe_path(Path(path))}")
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise ConfigError(f"--arena-file: cannot read {path} ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"--arena-file: {path} is not UTF-8 text") from None
+    import yaml  # type: ignore[import-untyped]  # YAML is a superset of JSON, so one parser reads both
+
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        at = f" at line {where.line + 1}" if where is not None else ""
+        raise ConfigError(f"--arena-file: {path} is not valid YAML or JSON{at} ({getattr(exc, 'problem', exc)})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"--arena-file: expected a mapping of arena fields (shape: ..., vertices: ...), got "
+                          f"{type(data).__name__} in {path}")
+    return data
+
+
+def _with_arena(cfg: GenerationConfig, arena_file: Path | None, shape: str | None, size: str | None) -> GenerationConfig:
+    """``cfg`` with the arena of ``--arena-file``, then ``--arena`` and ``--arena-size`` over it."""
+    arena: dict[str, Any] = dataclasses.asdict(cfg.env.arena)
+    if arena_file is not None:
+        arena = read_arena_file(arena_file)
+    if shape is not None:
+        arena["shape"] = shape
+    if size is not None:
+        try:
+            sides = [float(v) for v in size.lower().replace("×", "x").split("x")]
+        except ValueError:
+            sides = []
+        kind = arena.get("shape", "square")
+        if kind == "rectangle" and len(sides) == 2:
+            arena["width_m"], arena["height_m"] = sides
+        elif kind in ("square", "circle") and len(sides) == 1:
+            arena["side_m"] = sides[0]
+        else:
+            wanted = {"rectangle": "WIDTHxHEIGHT in metres, e.g. 8x5.12", "square": "the side in metres, e.g. 9.6",
+                      "circle": "the diameter in metres, e.g. 7.22"}.get(kind, "no size (a polygon's size is its vertices, "
+                                                                        "in --arena-file)")
+            raise ConfigError(f"--arena-size: expected {wanted} for a {kind}, got {size!r}")
+    if arena_file is None and shape is None and size is None:
+        return cfg
+    return replace_path(cfg, "env.arena", arena)
 
 
 def _progress(description: str) -> Progress:
@@ -152,6 +207,26 @@ def generate(
         bool | None, typer.Option("--noise/--no-noise", help="Record noisy odometry beside the ground truth.")
     ] = None,
     latency_steps: Annotated[int | None, typer.Option(help="Actuation latency in control periods [default: 0].")] = None,
+    arena: Annotated[
+        str | None,
+        typer.Option(help="Arena shape: square, rectangle, circle (or polygon, from --arena-file) [default: square]."),
+    ] = None,
+    arena_size: Annotated[
+        str | None,
+        typer.Option(help="Arena size in metres: the side of a square, the diameter of a circle, WIDTHxHEIGHT of a "
+                          "rectangle [default: 6.4]."),
+    ] = None,
+    arena_file: Annotated[
+        Path | None,
+        typer.Option(help="YAML or JSON file of arena fields: shape, side_m, width_m, height_m, vertices [[x, y], ...], "
+                          "walls [{start, end, thickness_m}], obstacles [{kind: box|cylinder, centre, size_m, radius_m, "
+                          "yaw_rad}] (datasets/FORMAT.md, docs/trajgen.md)."),
+    ] = None,
+    start_region: Annotated[
+        str | None,
+        typer.Option(help="Where trajectories start: centre (the central 2.1 m square) or free (anywhere the robot "
+                          "fits) [default: centre]."),
+    ] = None,
     dataset_version: Annotated[str | None, typer.Option(help="Version label of the dataset [default: 1.0.0].")] = None,
     name: Annotated[str | None, typer.Option(help="Dataset name [default: the folder name].")] = None,
     config: Annotated[
@@ -181,6 +256,10 @@ def generate(
         noise=noise,
         latency_steps=latency_steps,
         physics_timestep=physics_timestep,
+        arena=arena,
+        arena_size=arena_size,
+        arena_file=arena_file,
+        start_region=start_region,
     )
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive integer, got {workers}")
@@ -270,6 +349,7 @@ def info(
     config: Annotated[bool, typer.Option("--config", help="Print the full generation config as JSON instead.")] = False,
 ) -> None:
     """Summarise a dataset: splits, counts, main settings, coverage, size on disk."""
+    from trajgen.dataset.card import arena_text
     from trajgen.dataset.manifest import load_manifest
 
     m = load_manifest(dataset)
@@ -285,7 +365,8 @@ def info(
         f"backend      {m['backend']}   format {m['format']}   seed {m['seed']}",
         f"trajectories T = {m['T']} steps of dt = {m['dt']} s at {env['robot']['forward_speed_mps']} m/s "
         f"(path ≈ {m['T'] * m['dt'] * env['robot']['forward_speed_mps']:.1f} m)",
-        f"arena        {m['arena']['side_m']} m square, x and y in [{m['arena']['xmin']}, {m['arena']['xmax']}] m",
+        f"arena        {arena_text(m)}, x in [{m['arena']['xmin']:g}, {m['arena']['xmax']:g}] m, "
+        f"y in [{m['arena']['ymin']:g}, {m['arena']['ymax']:g}] m",
         f"physics      step {env['physics']['timestep_s']:.4g} s, {env['physics']['solver_iterations']} solver iterations; "
         f"policy margin {env['policy']['margin_m']} m, look-ahead {env['policy']['lookahead_steps']} steps "
         "(all settings: trajgen info DIR --config)",
@@ -294,7 +375,8 @@ def info(
         lines.append(f"split        {split:<5} {s['n_shards']:>4} shards {s['n_trajectories']:>9} trajectories")
     lines += [
         f"size         {size / 1e6:.2f} MB in {len(m['shards'])} shards",
-        f"coverage     CV {cov['cv']:.3f} over {cov['bins']}x{cov['bins']} bins of ±{cov['reachable_half_width_m']:.2f} m; "
+        f"coverage     CV {cov['cv']:.3f} over the {cov.get('free_bins', cov['bins'] ** 2)} free bins of a "
+        f"{cov['bins']}x{cov['bins']} grid of the reachable region; "
         f"min/mean {cov['min_over_mean']:.2f}, max/mean {cov['max_over_mean']:.2f}; "
         f"{100 * cov['fraction_near_wall']:.1f}% within {cov['near_wall_m']} m of a wall",
         f"fields       {', '.join(m['fields'])}",

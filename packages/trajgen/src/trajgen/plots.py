@@ -5,7 +5,6 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
@@ -88,8 +87,8 @@ def trajectories_image(arena: ArenaConfig, paths: Sequence[np.ndarray], *, size:
     return canvas.img
 
 
-def write_png(path: str | Path, img: np.ndarray) -> None:
-    """Write the RGB image (h, w, 3) uint8 as an 8-bit PNG at ``path`` (zlib, no filter), directly."""
+def png_bytes(img: np.ndarray) -> bytes:
+    """The RGB image (h, w, 3) uint8 as the bytes of an 8-bit PNG (zlib, no filter)."""
     h, w, _ = img.shape
     raw = b"".join(b"\x00" + img[i].tobytes() for i in range(h))
 
@@ -97,5 +96,4 @@ def write_png(path: str | Path, img: np.ndarray) -> None:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
     png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-    png += chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
-    Path(path).write_bytes(png)
+    return png + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")

@@ -10,7 +10,7 @@ from trajgen.dataset.checks import describe_path, manifest_problem, read_json
 from trajgen.dataset.plan import CONFIG_FILE, FIX, RECEIPTS, plan_shards, read_receipt, receipt_path
 from trajgen.errors import ConfigError, DatasetError
 
-_TOP_LEVEL = {"manifest.json", "README.md", RECEIPTS, "train", "eval"}
+_TOP_LEVEL = {"manifest.json", "README.md", "arena.png", RECEIPTS, "train", "eval"}
 
 
 def _saved_config(out: Path) -> tuple[GenerationConfig | None, str | None]:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trajgen.arena import ArenaGeometry
 from trajgen.config import GenerationConfig, from_dict
 from trajgen.dataset.atomic import write_json
 from trajgen.dataset.card import write_card
@@ -64,20 +65,54 @@ def occupancy_coverage(positions: np.ndarray, *, half_m: float, bins: int, arena
     return _summary(counts, near, len(p), half_m=half_m)
 
 
+def free_bins(geometry: ArenaGeometry, edges_x: np.ndarray, edges_y: np.ndarray) -> np.ndarray:
+    """(nx, ny) bool: the bins whose four corners the robot's centre can reach (clearance >= its half-width).
+
+    Bins cut by a wall or an obstacle are left out of the coverage: only part of them can be visited, so their
+    lower counts say nothing about the policy.
+    """
+    gx, gy = np.meshgrid(edges_x, edges_y, indexing="ij")
+    ok = geometry.clearance(gx + 1j * gy) >= geometry.clearance_m - 1e-6
+    return ok[:-1, :-1] & ok[1:, :-1] & ok[:-1, 1:] & ok[1:, 1:]
+
+
 def dataset_coverage(out: Path, cfg: GenerationConfig, receipts: list[dict]) -> dict:
-    """Coverage of all shards' ``target_pos``, accumulated one shard at a time (bounded memory)."""
+    """Coverage of all shards' ``target_pos``, accumulated one shard at a time (bounded memory).
+
+    In the plain square the bins tile the square the robot's centre can reach; in any other arena they tile
+    the bounding box of that region, and the statistics are over the free bins only (:func:`free_bins`).
+    """
     env = cfg.env
-    half = env.arena.half_m - env.robot.half_width_m
-    counts = np.zeros((cfg.coverage_bins, cfg.coverage_bins))
+    bins = cfg.coverage_bins
+    if env.arena.is_plain_square:
+        half = env.arena.half_m - env.robot.half_width_m
+        edges_x = edges_y = np.linspace(-half, half, bins + 1)
+        free = np.ones((bins, bins), dtype=bool)
+        geometry = None
+    else:
+        geometry = ArenaGeometry.of(env)
+        (x0, x1), (y0, y1) = geometry.extent
+        hw = env.robot.half_width_m
+        edges_x, edges_y = np.linspace(x0 + hw, x1 - hw, bins + 1), np.linspace(y0 + hw, y1 - hw, bins + 1)
+        free = free_bins(geometry, edges_x, edges_y)
+        half = max(x1 - x0, y1 - y0) / 2 - hw
+    counts = np.zeros((bins, bins))
     near = n = 0
     for r in receipts:
         pos = read_shard(out / r["path"], ["target_pos"])["target_pos"].reshape(-1, 2).astype(np.float64)
-        c, k = _histogram(pos, half_m=half, bins=cfg.coverage_bins, arena_half_m=env.arena.half_m)
+        if geometry is None:
+            c, k = _histogram(pos, half_m=half, bins=bins, arena_half_m=env.arena.half_m)
+        else:
+            c, _, _ = np.histogram2d(pos[:, 0], pos[:, 1], bins=[edges_x, edges_y])
+            k = int(np.sum(geometry.clearance(pos[:, 0] + 1j * pos[:, 1]) < NEAR_WALL_M))
         counts += c
         near += k
         n += len(pos)
     # counts[i, j]: x bin i, y bin j (numpy.histogram2d's convention)
-    return {**_summary(counts, near, n, half_m=half), "counts_xy": counts.astype(int).tolist()}
+    summary = _summary(counts[free], near, n, half_m=half)
+    summary["bins"] = bins
+    return {**summary, "free_bins": int(free.sum()), "counts_xy": counts.astype(int).tolist(),
+            "free_xy": free.astype(int).tolist()}
 
 
 def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verified: dict | None = None) -> dict:
@@ -98,7 +133,7 @@ def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verif
             f"cannot write the manifest: {len(missing)} shard(s) missing or corrupted, e.g. {missing[0]}; "
             "rerun `trajgen generate` with the same options to make them"
         )
-    half = cfg.env.arena.half_m
+    (x0, x1), (y0, y1) = cfg.env.arena.extent
     splits: dict[str, dict[str, int]] = {}
     for r in receipts:
         s = splits.setdefault(r["split"], {"n_shards": 0, "n_trajectories": 0})
@@ -117,7 +152,8 @@ def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verif
         "seed": cfg.seed,
         "format": cfg.format,
         "backend": cfg.env.backend,
-        "arena": {"side_m": cfg.env.arena.side_m, "xmin": -half, "xmax": half, "ymin": -half, "ymax": half},
+        "arena": {"side_m": max(x1 - x0, y1 - y0), "xmin": x0, "xmax": x1, "ymin": y0, "ymax": y1},
+        "geometry": ArenaGeometry.of(cfg.env).to_json(),
         "fields": field_specs(noise=cfg.env.noise.enabled, latency=cfg.env.noise.latency_steps > 0),
         "splits": splits,
         "shards": [{k: v for k, v in r.items() if k != "config_hash"} for r in receipts],
