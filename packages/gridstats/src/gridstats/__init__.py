@@ -9,6 +9,7 @@ from ._atomic import GridstatsOutputError
 from ._validation import GridstatsInputError, GridstatsWarning
 from .autocorr import autocorrelograms
 from .fields import border_scores, field_labels, spatial_coherence
+from .geometry import Geometry, free_mask, parse_geometry, wall_distances
 from .gridness import grid_scores, ring_correlations
 from .headdirection import hd_scores
 from .hexagonality import hexagonality
@@ -22,6 +23,7 @@ from .table import Thresholds, classify, score
 __version__ = "0.1.0"
 
 __all__ = [
+    "Geometry",
     "GridstatsInputError",
     "GridstatsOutputError",
     "GridstatsWarning",
@@ -31,11 +33,13 @@ __all__ = [
     "border_scores",
     "classify",
     "field_labels",
+    "free_mask",
     "grid_scores",
     "hd_scores",
     "hexagonality",
     "merge_null_thresholds",
     "null_thresholds",
+    "parse_geometry",
     "ratemaps",
     "ring_correlations",
     "sac_peaks",
@@ -44,4 +48,5 @@ __all__ = [
     "smooth_maps",
     "spatial_coherence",
     "spatial_information",
+    "wall_distances",
 ]
