@@ -25,6 +25,10 @@ if TYPE_CHECKING:  # trajgen.config checks an arena through this module, so this
 CYLINDER_SEGMENTS = 32
 #: Grid points per side used to check that the robot fits (in the arena and in its start region).
 _FIT_GRID = 161
+#: Nodes per side of the table the policy reads distances from (:meth:`ArenaGeometry.table_clearance`).
+_TABLE = 512
+#: Points measured at once by :meth:`ArenaGeometry.clearance`.
+_BLOCK = 8192
 
 
 def _ring(centre: complex, radius: float, n: int, phase: float) -> np.ndarray:
@@ -65,15 +69,40 @@ def is_simple(poly: np.ndarray) -> bool:
     return not bool((cross & ~adjacent).any()) and len(np.unique(np.round(poly, 12))) == k
 
 
+@dataclass(frozen=True, eq=False)
+class _Ring:
+    """A closed polygon's sides a → b, (k,) complex each, with what the distance and inside tests reuse."""
+
+    a: np.ndarray
+    ab: np.ndarray  # b − a
+    inv_len2: np.ndarray  # 1 / |b − a|²
+    slope: np.ndarray  # dx/dy of each side (inf for a horizontal one; such a side never straddles)
+
+    @staticmethod
+    def of(poly: np.ndarray) -> _Ring:
+        ab = np.roll(poly, -1) - poly
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return _Ring(poly, ab, 1.0 / (ab.real**2 + ab.imag**2), ab.real / ab.imag)
+
+    def distance(self, z: np.ndarray) -> np.ndarray:
+        """Distance (...) m from the points ``z`` (...) complex to the nearest side."""
+        zz = np.asarray(z)[..., None] - self.a
+        t = np.clip((zz * self.ab.conjugate()).real * self.inv_len2, 0.0, 1.0)
+        return np.asarray(np.abs(zz - t * self.ab).min(axis=-1))
+
+    def contains(self, z: np.ndarray) -> np.ndarray:
+        """Even-odd point-in-polygon test of the points ``z`` (...) complex."""
+        zz = np.asarray(z)[..., None]
+        a = self.a
+        straddles = (a.imag > zz.imag) != (a.imag + self.ab.imag > zz.imag)
+        with np.errstate(invalid="ignore"):
+            x_cross = a.real + (zz.imag - a.imag) * self.slope
+        return np.asarray((straddles & (zz.real < x_cross)).sum(axis=-1) % 2 == 1)
+
+
 def inside(poly: np.ndarray, z: np.ndarray) -> np.ndarray:
     """Even-odd point-in-polygon test of the points ``z`` (...) complex against ``poly`` (k,) complex."""
-    z = np.asarray(z)
-    a, b = poly, np.roll(poly, -1)
-    zz = z[..., None]
-    straddles = (a.imag > zz.imag) != (b.imag > zz.imag)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = a.real + (zz.imag - a.imag) * (b.real - a.real) / (b.imag - a.imag)
-    return np.asarray((straddles & (zz.real < x_cross)).sum(axis=-1) % 2 == 1)
+    return _Ring.of(poly).contains(z)
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,9 +163,9 @@ class ArenaGeometry:
 
     def in_free_area(self, z: np.ndarray) -> np.ndarray:
         """Whether the points ``z`` (...) complex, m, are inside the boundary and outside every hole."""
-        free = inside(self.boundary, z)
-        for hole in self.holes:
-            free &= ~inside(hole, z)
+        free = self._rings[0].contains(z)
+        for ring in self._rings[1:]:
+            free &= ~ring.contains(z)
         return free
 
     def nearest_face(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,6 +200,11 @@ class ArenaGeometry:
         return b, 1j * (np.roll(b, -1) - b) / np.abs(np.roll(b, -1) - b)
 
     @functools.cached_property
+    def _rings(self) -> list[_Ring]:
+        """The boundary's and every hole's sides, prepared once."""
+        return [_Ring.of(r) for r in (self.boundary, *self.holes)]
+
+    @functools.cached_property
     def _hole_circles(self) -> list[tuple[complex, float]]:
         """A circle (centre, radius) around each hole, to skip the holes that are far from a point."""
         return [(complex(h.mean()), float(np.abs(h - h.mean()).max())) for h in self.holes]
@@ -180,6 +214,9 @@ class ArenaGeometry:
         free area, negative inside a wall or an obstacle or outside the arena (beyond a convex boundary, minus
         the distance to the line of the side farthest crossed: a lower bound of the distance)."""
         z = np.asarray(z)
+        if z.size > _BLOCK:  # in blocks, so that the (points, sides) temporaries stay small
+            flat = z.ravel()
+            return np.concatenate([self.clearance(flat[i : i + _BLOCK]) for i in range(0, flat.size, _BLOCK)]).reshape(z.shape)
         if self._convex:
             # Inside a convex polygon the nearest boundary point lies square to a side: the distance is the least
             # distance to the sides' lines (outside, it is that of the farthest-crossed line, a lower bound).
@@ -187,15 +224,15 @@ class ArenaGeometry:
             signed = ((z[..., None] - a) * n.conjugate()).real.min(axis=-1)
             d, free = np.abs(signed), signed >= 0
         else:
-            d = _distance_to_ring(self.boundary, z)
-            free = inside(self.boundary, z)
-        for hole, (centre, radius) in zip(self.holes, self._hole_circles, strict=True):
+            outer = self._rings[0]
+            d, free = outer.distance(z), outer.contains(z)
+        for ring, (centre, radius) in zip(self._rings[1:], self._hole_circles, strict=True):
             # only points nearer the hole's circle than to every face so far can be nearer the hole (or in it)
             cand = np.abs(z - centre) - radius < d
             if cand.any():
                 zc = z[cand]
-                d[cand] = np.minimum(d[cand], _distance_to_ring(hole, zc))
-                free[cand] &= ~inside(hole, zc)
+                d[cand] = np.minimum(d[cand], ring.distance(zc))
+                free[cand] &= ~ring.contains(zc)
         return np.where(free, d, -d)
 
     @functools.cached_property
@@ -205,6 +242,37 @@ class ArenaGeometry:
         h = max(x1 - x0, y1 - y0) / 128
         xs, ys = np.arange(x0, x1 + h, h), np.arange(y0, y1 + h, h)
         return self.clearance(xs[None, :] + 1j * ys[:, None]), h, complex(x0, y0)
+
+    @functools.cached_property
+    def _table(self) -> tuple[np.ndarray, float, complex]:
+        """Clearance (ny, nx) m at the nodes of a grid of at most 512 nodes a side over the bounding box (and one
+        spacing beyond it), its spacing h and its origin: what :meth:`table_clearance` interpolates."""
+        (x0, x1), (y0, y1) = self.extent
+        h = max(x1 - x0, y1 - y0) / (_TABLE - 3)
+        xs, ys = np.arange(x0 - h, x1 + 1.5 * h, h), np.arange(y0 - h, y1 + 1.5 * h, h)
+        rows = [self.clearance(xs[None, :] + 1j * ys[i : i + 16, None]) for i in range(0, len(ys), 16)]
+        return np.concatenate(rows), h, complex(x0 - h, y0 - h)
+
+    def table_clearance(self, z: np.ndarray) -> np.ndarray:
+        """:meth:`clearance` of the points ``z`` (...) complex, bilinearly interpolated in a table of the exact
+        values (spacing 1.3 cm in the 6.4 m square), a fixed cost per point whatever the number of obstacles.
+
+        The policy decides with it: its choices need the distance to about a centimetre, not exactly, and in the
+        physics backend (one robot a process) the exact distance to every face cost a third of the run time with
+        four obstacles. Beyond the table the value at its edge is used (negative: outside the arena).
+        """
+        grid, h, origin = self._table
+        ny, nx = grid.shape
+        w = (np.asarray(z) - origin) / h
+        fx = np.clip(w.real, 0.0, nx - 1.0)
+        fy = np.clip(w.imag, 0.0, ny - 1.0)
+        ix = np.minimum(fx.astype(np.intp), nx - 2)
+        iy = np.minimum(fy.astype(np.intp), ny - 2)
+        fx -= ix
+        fy -= iy
+        top = grid[iy, ix] * (1 - fx) + grid[iy, ix + 1] * fx
+        bottom = grid[iy + 1, ix] * (1 - fx) + grid[iy + 1, ix + 1] * fx
+        return np.asarray(top * (1 - fy) + bottom * fy)
 
     def clearance_below(self, z: np.ndarray, level: float) -> np.ndarray:
         """:meth:`clearance` of the points ``z`` (n,) complex where it may be below ``level`` m, +inf elsewhere.
@@ -336,14 +404,6 @@ def _walls(arena: ArenaConfig, boundary: np.ndarray, holes: list[np.ndarray]) ->
     return (*outer, *(np.append(h, h[0]) for h in holes))
 
 
-def _distance_to_ring(ring: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Distance (...) m from the points ``z`` (...) complex to the closed polyline ``ring`` (k,) complex."""
-    a, b = ring, np.roll(ring, -1)
-    zz = np.asarray(z)[..., None]
-    t = np.clip(((zz - a) * (b - a).conjugate()).real / np.abs(b - a) ** 2, 0.0, 1.0)
-    return np.asarray(np.abs(zz - a - t * (b - a)).min(axis=-1))
-
-
 @functools.lru_cache(maxsize=64)
 def polygons_of(arena: ArenaConfig) -> tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     """The boundary, holes and walls of ``arena`` (complex arrays, m); ConfigError for a hole outside it."""
@@ -356,12 +416,19 @@ def polygons_of(arena: ArenaConfig) -> tuple[np.ndarray, tuple[np.ndarray, ...],
         h0, h1 = hole, np.roll(hole, -1)
         crosses = _segments_cross(h0[:, None], h1[:, None], b0[None, :], b1[None, :]).any()
         # a hole may touch the outer wall (an inner wall built against it), not reach past it
-        out = ~inside(boundary, hole) & (_distance_to_ring(boundary, hole) > 1e-9)
+        out = ~inside(boundary, hole) & (_Ring.of(boundary).distance(hole) > 1e-9)
         if crosses or out.any():
             p = hole[np.argmax(out)] if out.any() else hole[0]
             raise ConfigError(f"{name}: expected it wholly inside the {arena.shape} arena, got a corner at "
                               f"[{p.real:.3f}, {p.imag:.3f}] m outside it (or crossing its wall); move or shrink it")
     return boundary, tuple(holes), _walls(arena, boundary, holes)
+
+
+@functools.lru_cache(maxsize=64)
+def walls_of(arena: ArenaConfig) -> ArenaGeometry:
+    """The geometry of ``arena`` alone (no robot: clearance and fit 0), built once per arena, so that its
+    tables (:meth:`ArenaGeometry.table_clearance`) are made once per process."""
+    return ArenaGeometry(arena.shape, *polygons_of(arena), 0.0, 0.0)
 
 
 @functools.lru_cache(maxsize=64)

@@ -31,8 +31,9 @@ class WallAvoidingRandomPolicy:
     config : PolicyConfig
         Override margin (m), look-ahead length (steps) and the yaw gain assumed by the prediction.
     arena : ArenaConfig
-        The arena the robot drives in. Distances to its walls are taken analytically, from the same polygons
-        that the physics backend builds its bodies from (:mod:`trajgen.arena`), so both backends see one arena.
+        The arena the robot drives in. Distances to its walls come from the same polygons that the physics
+        backend builds its bodies from (:mod:`trajgen.arena`), so both backends see one arena: exactly in the
+        plain square, from a table of the exact values elsewhere.
     speed_mps : float
         Forward speed used by the prediction (m/s).
     dt_s : float
@@ -63,12 +64,13 @@ class WallAvoidingRandomPolicy:
             self._room: Callable[[np.ndarray], np.ndarray] = lambda z: wall_distance(z.real, z.imag, half)
             self._danger: Callable[[np.ndarray], np.ndarray] = lambda z: self._room(z) < config.margin_m
         else:
-            from trajgen.arena import ArenaGeometry, polygons_of
+            from trajgen.arena import walls_of
 
-            # the signed distance to the nearest wall face, walls and obstacles alike (no robot size involved)
-            geometry = ArenaGeometry(arena.shape, *polygons_of(arena), 0.0, 0.0)
-            self._room = geometry.clearance
-            self._danger = lambda z: geometry.clearance_below(z, config.margin_m) < config.margin_m
+            # the signed distance to the nearest wall face, walls and obstacles alike, read from a table of the
+            # exact values (to about a centimetre; see ArenaGeometry.table_clearance)
+            geometry = walls_of(arena)
+            self._room = geometry.table_clearance
+            self._danger = lambda z: geometry.table_clearance(z) < config.margin_m
 
     @staticmethod
     def propose(rng: np.random.Generator, n: int, n_steps: int) -> np.ndarray:

@@ -124,10 +124,10 @@ def write_arena_picture(out: Path, manifest: dict) -> Path:
 
 
 def write_card(out: Path, manifest: dict) -> Path:
-    """Write ``out/arena.png`` and ``out/README.md`` atomically and return the card's path."""
-    write_arena_picture(out, manifest)
+    """Write ``out/README.md`` and the picture it shows, ``out/arena.png``, atomically; return the card's path."""
     path = Path(out) / "README.md"
     write_text(path, card_text(manifest))
+    write_arena_picture(out, manifest)
     return path
 
 
