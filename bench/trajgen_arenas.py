@@ -71,8 +71,10 @@ def containment(n: int) -> None:
             p = record(backend, draws[i : i + 1], cfg)["target_pos"][0].astype(np.float64)
             least = min(least, float(g.clearance(p[:, 0] + 1j * p[:, 1]).min()))
         backend.close()
+        # a box body keeps its centre a half-width from a face, less what a contact gives (2 cm allowed)
+        ok = least > cfg.robot.half_width_m - 0.02
         print(f"physics containment {kind:<10} {n} trajectories: least clearance of the centre {least:.4f} m "
-              f"(half-width {cfg.robot.half_width_m} m); {'inside' if least > 0 else 'LEFT THE FREE AREA'}")
+              f"(half-width {cfg.robot.half_width_m} m); {'inside' if ok else 'CLOSER THAN THE BODY ALLOWS'}")
 
 
 def coverage(n: int) -> None:

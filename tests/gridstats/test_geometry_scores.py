@@ -174,3 +174,17 @@ def test_ratemap_grid_draws_each_polygon_closed_in_metres_and_keeps_the_extent()
     assert not ratemap_grid(np.ones((1, 8, 8)), ["a"], extent=((-4.0, 4.0), (-4.0, 4.0))).axes[0].lines
     with pytest.raises(gs.GridstatsInputError, match="expected an extent"):
         ratemap_grid(np.ones((1, 8, 8)), ["a"], outline=outline)
+
+
+@pytest.mark.parametrize("bins", [31, 32])
+def test_a_square_geometry_scores_exactly_as_no_geometry(synth, rng, bins):
+    """A square (or rectangle) is its bounding box: its scores, borders included, are the standard ones, bit for
+    bit, also where the wall path's divisor would differ by half a bin (an odd number of visited rows)."""
+    pos, hd = synth.random_walk(40_000, rng)
+    act = np.stack([np.exp(-(pos[:, 0] + L) / 0.5), np.exp(-(pos**2).sum(1) / 0.7), rng.uniform(0, 1, len(pos))], 1)
+    g = parse_geometry(square_block(L))
+    assert g.is_its_box and not parse_geometry(circle_block(L)).is_its_box
+    with_g = gs.score(pos, hd, act, geometry=g, bins=bins)
+    plain = gs.score(pos, hd, act, extent=EXT, bins=bins)
+    for key in ("border", "border_cm", "border_dm", "score_60", "spatial_info"):
+        np.testing.assert_array_equal(np.asarray(with_g[key]), np.asarray(plain[key]))

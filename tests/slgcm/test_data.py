@@ -39,8 +39,14 @@ def test_read_values_match_the_contract_identities(dataset_parquet):
 
 
 def test_unknown_schema_version_is_refused(make_dataset):
-    root = make_dataset(schema_version=2)
-    with pytest.raises(DatasetError, match=r"expected schema_version in \[1\], got 2"):
+    root = make_dataset(schema_version=3)
+    with pytest.raises(DatasetError, match=r"expected schema_version in \[1, 2\], got 3"):
+        read_manifest(root)
+
+
+def test_schema_version_2_needs_the_geometry(make_dataset):
+    root = make_dataset(schema_version=2)  # the fixture writes no geometry
+    with pytest.raises(DatasetError, match=r"'geometry' object \(schema_version 2"):
         read_manifest(root)
 
 

@@ -120,6 +120,8 @@ def test_polygon_helpers():
     [
         ({"shape": "polygon", "vertices": [[0, 0], [2, 2], [2, 0], [0, 2]]}, {}, "expected a simple polygon"),
         ({"shape": "polygon", "vertices": [[0, 0], [1, 0]]}, {}, "at least 3 vertices"),
+        # two triangles meeting at a vertex that lies on another side: touching, not crossing
+        ({"shape": "polygon", "vertices": [[-3, -3], [3, -3], [3, 3], [0, -3], [-3, 3]]}, {}, "expected a simple polygon"),
         ({"obstacles": [{"centre": [3.3, 0.0]}]}, {}, "expected it wholly inside"),
         ({"walls": [{"start": [-4, 0], "end": [0, 0]}]}, {}, "expected it wholly inside"),
         ({"side_m": 0.9}, {}, "too small for the robot"),
@@ -129,7 +131,7 @@ def test_polygon_helpers():
         ({"shape": "hexagon"}, {}, "expected square, rectangle, circle or polygon"),
         ({"obstacles": [{"kind": "cone"}]}, {}, "expected 'box' or 'cylinder'"),
         ({"obstacles": [{"centre": [1, "a"]}]}, {}, "expected a point [x, y]"),
-        ({"obstacles": [{"centre": [1, 1]}]}, {"robot": {"forward_speed_mps": 3.0}}, "expected a step shorter"),
+        ({"shape": "circle"}, {"robot": {"forward_speed_mps": 1.5}}, "expected a step shorter"),
     ],
 )
 def test_bad_arenas_are_config_errors(arena, extra, message):
@@ -167,9 +169,27 @@ def test_10000_kinematic_trajectories_stay_in_the_free_area_and_cover_it(kind):
     assert c.min() > 0 and c.std() / c.mean() <= 0.3
 
 
+def test_acute_corners_and_a_thin_wall_at_the_top_speed_hold_the_kinematic_robot():
+    """A robot driven into a corner sharper than 90° stops rather than enter a wall; a step just short of the
+    half-width (the longest allowed) never jumps a 2 cm wall."""
+    triangle = {"shape": "polygon", "vertices": [[-4, -1.5], [4, 0], [-4, 1.5]]}  # a 21° corner at (4, 0)
+    thin = {"walls": [{"start": [0, -3.2], "end": [0, 3.0], "thickness_m": 0.02}]}
+    for arena, speed in ((triangle, 0.5), (thin, 1.4)):  # 1.4 m/s × 0.2 s = 0.28 m < 0.2855 m
+        cfg = env(arena, backend="kinematic", start_region="free", robot={"forward_speed_mps": speed})
+        f = record_kinematic(draw_episodes(np.random.default_rng(11), 3000, cfg), cfg)
+        x = np.concatenate([f["init_pos"][:, None], f["target_pos"]], axis=1).astype(np.float64)
+        assert ArenaGeometry.of(cfg).clearance(z_of(x)).min() >= cfg.robot.half_width_m - 1e-6
+        if arena is thin:  # the wall splits the arena in two halves, x < 0 and x > 0, except past its end
+            low = x[..., 1] < 2.5
+            side = np.sign(x[..., 0])
+            assert ((side[:, 1:] != side[:, :-1]) & low[:, 1:] & low[:, :-1]).sum() == 0
+    with pytest.raises(ConfigError, match="expected a step shorter than 0.2855 m"):
+        env(thin, robot={"forward_speed_mps": 1.5})
+
+
 @pytest.mark.parametrize("kind", ["circle", "obstacles", "polygon"])
 def test_physics_trajectories_never_enter_a_wall(kind):
-    """A few physics trajectories per arena here; docs/trajgen.md gives 500 per arena from bench/arena_containment.py."""
+    """A few physics trajectories per arena here; docs/trajgen.md gives 500 per arena from bench/trajgen_arenas.py."""
     from trajgen.backends import make_backend
 
     cfg = env(KINDS[kind], start_region="free", n_steps=60)

@@ -51,6 +51,7 @@ def test_an_arena_file_reaches_the_manifest_the_card_and_the_shards(tmp_path):
     assert p.returncode == 0, p.stderr
     m = load_manifest(out)
     g = m["geometry"]
+    assert m["schema_version"] == 2  # a reader that knows only the bounding box must refuse this arena
     assert g["version"] == 1 and g["shape"] == "polygon" and g["extent_m"] == [[-3, 3], [-3, 3]]
     assert len(g["boundary_m"]) == 6 and len(g["holes_m"]) == 2 and len(g["walls_m"]) == 6 + 2
     assert m["arena"] == {"side_m": 6, "xmin": -3, "xmax": 3, "ymin": -3, "ymax": 3}
@@ -79,11 +80,15 @@ def test_arena_and_arena_size_options(tmp_path):
     out = tmp_path / "circle"
     assert run("generate", "--out", out, *SMALL, "--arena", "circle", "--arena-size", "5").returncode == 0
     m = load_manifest(out)
-    assert m["config"]["env"]["arena"]["shape"] == "circle" and m["arena"]["xmax"] == 2.5
+    assert m["config"]["env"]["arena"]["shape"] == "circle" and m["arena"]["xmax"] == 2.5 and m["schema_version"] == 2
+    import pyarrow.parquet as pq
+
+    assert pq.read_schema(out / m["shards"][0]["path"]).metadata[b"trajgen.schema_version"] == b"2"
     assert len(m["geometry"]["boundary_m"]) == 64 and len(m["geometry"]["walls_m"]) == 4
     out = tmp_path / "rect"
     assert run("generate", "--out", out, *SMALL, "--arena", "rectangle", "--arena-size", "8x4").returncode == 0
-    assert load_manifest(out)["arena"] == {"side_m": 8, "xmin": -4, "xmax": 4, "ymin": -2, "ymax": 2}
+    m = load_manifest(out)
+    assert m["arena"] == {"side_m": 8, "xmin": -4, "xmax": 4, "ymin": -2, "ymax": 2} and m["schema_version"] == 1
 
 
 @pytest.mark.parametrize(

@@ -219,7 +219,7 @@ def test_unknown_schema_version_is_refused(tmp_path, small_gen):
     m = json.loads((out / "manifest.json").read_text())
     m["schema_version"] = 99
     (out / "manifest.json").write_text(json.dumps(m))
-    with pytest.raises(DatasetError, match="expected schema_version 1, got 99"):
+    with pytest.raises(DatasetError, match="expected schema_version 1 or 2, got 99"):
         load_manifest(out)
 
 

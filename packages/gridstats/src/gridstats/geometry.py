@@ -60,6 +60,15 @@ class Geometry:
     walls_m: tuple[Points, ...]
     clearance_m: float
 
+    @property
+    def is_its_box(self) -> bool:
+        """Whether the arena is its bounding box ``extent_m`` (four corners, no holes): a square or a rectangle,
+        whose walls are the map's edges, so the border score is the standard one (Solstad et al.)."""
+        (x0, x1), (y0, y1) = self.extent_m
+        corners = {(x0, y0), (x1, y0), (x1, y1), (x0, y1)}
+        close = all(any(abs(x - cx) < 1e-9 and abs(y - cy) < 1e-9 for cx, cy in corners) for x, y in self.boundary_m)
+        return not self.holes_m and len(self.boundary_m) == 4 and close
+
     def to_dict(self) -> dict[str, Any]:
         """The block as JSON values (lists), the keys of ``datasets/FORMAT.md``."""
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -266,6 +275,13 @@ def wall_distances(geometry: Geometry, extent: ArrayLike, bins: int | tuple[int,
     Returns
     -------
     distance : (n_walls, ny, nx) float64 array, metres (or bins)
+
+    Notes
+    -----
+    The scorers pass these distances to :func:`gridstats.border_scores` only when the arena is not its bounding
+    box (:attr:`Geometry.is_its_box`): in a square or a rectangle the standard score, whose walls are the edges of
+    the visited region, is the same up to the divisor's half bin for an odd number of visited rows or columns,
+    and keeping it leaves the scores of square arenas what they were before geometries.
     """
     c = bin_centres(extent, bins)
     d = np.stack([polyline_distance(c, wall) for wall in geometry.walls_m])

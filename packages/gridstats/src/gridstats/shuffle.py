@@ -113,9 +113,10 @@ def shuffle_thresholds(
                                     hd_bins=hd_bins, nan_mode=nan_mode, min_max=min_max,
                                     geometry=geometry).resolve(pos)  # fmt: skip
     (ny, nx), ext = s.bins, s.extent_of(pos)
-    walls: tuple[NDArray[np.bool_], FloatArray] | None = None
-    if s.geometry is not None:  # rasterised once for every shuffle
-        walls = free_mask(s.geometry, ext, s.bins), wall_distances(s.geometry, ext, s.bins, in_bins=True)
+    walls: tuple[NDArray[np.bool_], FloatArray | None] | None = None
+    if s.geometry is not None:  # rasterised once for every shuffle; a box keeps the standard border score
+        walls = free_mask(s.geometry, ext, s.bins), (
+            None if s.geometry.is_its_box else wall_distances(s.geometry, ext, s.bins, in_bins=True))
     index = bin_index(pos, ext, ny, nx)
     hd = None if headings is None else np.asarray(headings, dtype=np.float64).reshape(-1)
     null = {k: np.full((int(n_shuffles), act.shape[1]), np.nan) for k in NULL_SCORES}
@@ -139,7 +140,7 @@ def shuffle_thresholds(
 
 def _one_shuffle(i: int, lag: int, index: NDArray[np.int64], act: NDArray[np.floating], s: ScoreSettings,
                  hd: FloatArray | None, null: dict[str, FloatArray],
-                 walls: tuple[NDArray[np.bool_], FloatArray] | None = None) -> None:  # fmt: skip
+                 walls: tuple[NDArray[np.bool_], FloatArray | None] | None = None) -> None:  # fmt: skip
     """Scores of shuffle ``i`` (``lag`` samples) into row ``i`` of each array in ``null``; ``walls``: the free
     mask and the wall distances (bins) of the geometry, when there is one."""
     (ny, nx), ext = s.bins, s.extent

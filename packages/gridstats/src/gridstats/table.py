@@ -252,7 +252,9 @@ def score(
     ext = s.extent_of(pos)
     free = walls = None
     if s.geometry is not None:
-        free, walls = free_mask(s.geometry, ext, s.bins), wall_distances(s.geometry, ext, s.bins, in_bins=True)
+        free = free_mask(s.geometry, ext, s.bins)
+        # a square or rectangle keeps the standard border score (wall_distances' notes)
+        walls = None if s.geometry.is_its_box else wall_distances(s.geometry, ext, s.bins, in_bins=True)
     # One pass over the activations bins them by place and, with headings, by direction.
     binnings = [(bin_index(pos, ext, ny, nx), ny * nx)]
     if headings is not None:

@@ -59,14 +59,30 @@ def _segments_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) 
     return (orient(a, b, c) * orient(a, b, d) < 0) & (orient(c, d, a) * orient(c, d, b) < 0)
 
 
-def is_simple(poly: np.ndarray) -> bool:
-    """Whether the closed polygon (k,) complex has no two non-adjacent sides that cross or touch."""
+def _point_segment_distance(z: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (broadcast) m from the points ``z`` to the segments a–b, all complex."""
+    ab = b - a
+    t = np.clip(((z - a) * ab.conjugate()).real / np.maximum(np.abs(ab) ** 2, 1e-300), 0.0, 1.0)
+    return np.asarray(np.abs(z - a - t * ab))
+
+
+def is_simple(poly: np.ndarray, *, tol: float = 1e-9) -> bool:
+    """Whether the closed polygon (k,) complex has no two non-adjacent sides that cross or touch (come within
+    ``tol`` m of each other), and no side meeting its neighbour's other end."""
     a, b = poly, np.roll(poly, -1)
     k = len(poly)
     cross = _segments_cross(a[:, None], b[:, None], a[None, :], b[None, :])
+    # two segments that do not cross are as near as the nearest of their ends is to the other segment
+    near = np.minimum(
+        np.minimum(_point_segment_distance(a[:, None], a[None, :], b[None, :]),
+                   _point_segment_distance(b[:, None], a[None, :], b[None, :])),
+        np.minimum(_point_segment_distance(a[None, :], a[:, None], b[:, None]),
+                   _point_segment_distance(b[None, :], a[:, None], b[:, None])),
+    )
     i, j = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
     adjacent = (np.abs(i - j) <= 1) | (np.abs(i - j) == k - 1)
-    return not bool((cross & ~adjacent).any()) and len(np.unique(np.round(poly, 12))) == k
+    touching = (cross | (near <= tol)) & ~adjacent
+    return not bool(touching.any()) and len(np.unique(np.round(poly, 12))) == k
 
 
 @dataclass(frozen=True, eq=False)
@@ -293,18 +309,27 @@ class ArenaGeometry:
             out[near] = self.clearance(np.asarray(z)[near])
         return out
 
-    def push_out(self, z: np.ndarray, margin: float, *, rounds: int = 4) -> np.ndarray:
+    def push_out(self, z: np.ndarray, margin: float, *, previous: np.ndarray | None = None,
+                 rounds: int = 8) -> np.ndarray:
         """The points ``z`` (n,) complex, each moved the least way to at least ``margin`` m from every face.
 
-        A robot pressed against a wall slides along it: the part of its step into the wall is undone. Corners
-        take a second round (one face at a time). The caller's steps must be shorter than 2 · ``margin``, or a
-        step could cross a thin wall whole (:func:`_geometry` checks it for the config's speed).
+        A robot pressed against a wall slides along it: the part of its step into the wall is undone, one face
+        at a time, which a right-angled corner settles in two rounds. A point that ``rounds`` rounds do not settle
+        (deep in a corner sharper than 90°) goes back to ``previous`` (n,) complex, where it was before the step:
+        the robot stops there rather than enter the wall. The caller's steps must be shorter than ``margin``
+        from points at least ``margin`` from every face, or a step could reach past a thin wall's middle
+        (``EnvConfig`` checks it for the config's speed).
         """
         z = np.array(z, dtype=np.complex128)
         near = np.flatnonzero(self.clearance_below(z, margin) < margin)
         if near.size == 0:
             return z
-        z[near] = self._push_out(z[near], margin, rounds)
+        moved = self._push_out(z[near], margin, rounds)
+        if previous is not None:
+            stuck = self.clearance(moved) < margin - 1e-9
+            if stuck.any():
+                moved[stuck] = np.asarray(previous)[near[stuck]]
+        z[near] = moved
         return z
 
     def _push_out(self, z: np.ndarray, margin: float, rounds: int) -> np.ndarray:
@@ -331,9 +356,14 @@ class ArenaGeometry:
         points)."""
         (x0, x1), (y0, y1) = box
         out: list[np.ndarray] = []
-        got = 0
+        got = drawn = 0
         while got < n:
-            p = rng.uniform((x0, y0), (x1, y1), size=(max(64, 2 * (n - got)), 2))
+            if drawn > 100 * n + 10**6:  # the checks leave room for starts, but only just: say so, do not spin
+                raise ConfigError(f"start region: {drawn:,} draws gave {got} of {n} start positions {min_clearance:.3f} "
+                                  "m from every wall; make the start region larger (start_region=free)")
+            m = max(64, 2 * (n - got))
+            drawn += m
+            p = rng.uniform((x0, y0), (x1, y1), size=(m, 2))
             ok = p[self.clearance(p[:, 0] + 1j * p[:, 1]) >= min_clearance]
             out.append(ok[: n - got])
             got += len(out[-1])

@@ -116,6 +116,11 @@ class ArenaConfig:
         return self.shape == "square" and not self.walls and not self.obstacles
 
     @property
+    def is_its_box(self) -> bool:
+        """Whether the arena is its bounding box: a square or a rectangle with nothing inside (schema version 1)."""
+        return self.shape in ("square", "rectangle") and not self.walls and not self.obstacles
+
+    @property
     def half_m(self) -> float:
         """Half of the larger side of the arena's bounding box (m); for a square, half its side."""
         (x0, x1), (y0, y1) = self.extent
@@ -271,11 +276,12 @@ class EnvConfig:
 
             ArenaGeometry.of(self)
             step = self.robot.forward_speed_mps * self.dt_s
-            if (self.arena.walls or self.arena.obstacles) and step >= 2 * self.robot.half_width_m:
-                # a longer step could carry the kinematic robot's centre across a thin wall in one go
+            if not self.arena.is_plain_square and step >= self.robot.half_width_m:
+                # from half a body width off a face, a shorter step cannot reach the face: the kinematic robot
+                # never jumps a thin wall (or a thin notch of a polygon) in one step
                 raise ConfigError(
-                    f"robot.forward_speed_mps × dt_s: expected a step shorter than {2 * self.robot.half_width_m:.3f} m "
-                    f"(the robot's width) in an arena with inner walls or obstacles, got {step:.3f} m"
+                    f"robot.forward_speed_mps × dt_s: expected a step shorter than {self.robot.half_width_m:.4f} m "
+                    f"(the robot's half-width) in this arena, got {step:.3f} m; lower the speed or dt_s"
                 )
             return
         if self.start_half_width_m >= self.arena.half_m - self.robot.half_length_m:

@@ -102,7 +102,8 @@ class HuskySquareEnv(gym.Env[dict[str, Any], np.int64]):
         }
         if config.noise.enabled:
             # Dead-reckoned odometry drifts without bound in principle; 100 arena sides is a safe box.
-            drift = np.float32(100 * config.arena.side_m)
+            (x0, x1), (y0, y1) = config.arena.extent
+            drift = np.float32(100 * max(abs(x0), abs(x1), abs(y0), abs(y1)) * 2)
             noisy = {
                 "odom_position": spaces.Box(-drift, drift, shape=(2,), dtype=np.float32),
                 "odom_heading": spaces.Box(-pi, pi, shape=(1,), dtype=np.float32),
@@ -141,9 +142,9 @@ class HuskySquareEnv(gym.Env[dict[str, Any], np.int64]):
                     raise ValueError(f"options['position']: expected |x|, |y| < {limit:.3f} m (inside the arena), got {pos[0]}")
             else:
                 room = float(ArenaGeometry.of(self.config).clearance(np.array([pos[0, 0] + 1j * pos[0, 1]]))[0])
-                if not room > self.config.robot.half_length_m:
+                if not room >= self.config.robot.half_length_m:  # as the start positions are drawn
                     raise ValueError(
-                        f"options['position']: expected a point more than {self.config.robot.half_length_m:.3f} m from "
+                        f"options['position']: expected a point at least {self.config.robot.half_length_m:.3f} m from "
                         f"every wall and obstacle (where the robot fits), got {pos[0]}, {room:.3f} m from the nearest"
                     )
         if "heading" in options:

@@ -48,12 +48,14 @@ class KinematicHusky:
         # Exact arc: chord length 2·(v/ω)·sin(ω·dt/2), along the mid-step heading; np.sinc handles ω = 0.
         chord = v_cmd * dt * np.sinc(turn / (2 * np.pi))
         mid = self.hd + turn / 2
+        before = self.pos[:, 0] + 1j * self.pos[:, 1]
         self.pos[:, 0] += chord * np.cos(mid)
         self.pos[:, 1] += chord * np.sin(mid)
         if self.geometry is None:
             np.clip(self.pos, -self.limit_m, self.limit_m, out=self.pos)
         else:
-            z = self.geometry.push_out(self.pos[:, 0] + 1j * self.pos[:, 1], self.config.robot.half_width_m)
+            z = self.geometry.push_out(self.pos[:, 0] + 1j * self.pos[:, 1], self.config.robot.half_width_m,
+                                       previous=before)
             self.pos[:, 0], self.pos[:, 1] = z.real, z.imag
         self.hd = self.hd + turn  # left unwrapped: wrapping every step costs more than the whole update
 

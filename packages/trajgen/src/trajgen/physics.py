@@ -159,13 +159,16 @@ class PhysicsHusky:
         t, h = a.wall_thickness_m, a.wall_height_m / 2
         bodies = []
         b = geometry.boundary
-        for p, q in zip(b, np.roll(b, -1), strict=True):
-            # the box's inner face lies on the side; it runs past both ends by a thickness so corners close
+        # A corner of the boundary is convex when the walk turns left there; only there does the outside leave a
+        # gap between two sides' boxes, and only there can a box run on past its side without entering the arena.
+        turn = ((b - np.roll(b, 1)).conjugate() * (np.roll(b, -1) - b)).imag
+        convex = turn > 0
+        for k, (p, q) in enumerate(zip(b, np.roll(b, -1), strict=True)):
             along = (q - p) / abs(q - p)
-            outward = -1j * along
-            centre = (p + q) / 2 + outward * t / 2
-            yaw = math.atan2(along.imag, along.real)
-            bodies.append(self._static_box(centre, abs(q - p) + (2 * t if geometry._convex else 0.0), t, yaw))
+            before, after = t * convex[k], t * convex[(k + 1) % len(b)]  # run past the convex ends by a thickness
+            start, end = p - along * before, q + along * after
+            centre = (start + end) / 2 - 1j * along * t / 2  # the inner face lies on the side
+            bodies.append(self._static_box(centre, abs(end - start), t, math.atan2(along.imag, along.real)))
         for wall in a.walls:
             p, q = complex(*wall.start), complex(*wall.end)
             bodies.append(self._static_box((p + q) / 2, abs(q - p), wall.thickness_m, math.atan2((q - p).imag, (q - p).real)))

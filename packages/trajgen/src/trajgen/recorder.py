@@ -126,7 +126,7 @@ def record_kinematic(draws: EpisodeDraws, config: EnvConfig) -> dict[str, np.nda
         b = applied[:, t] = queue.push(a)
         zn = zt + u * advance[b]
         if geometry is not None:  # any other arena: the centre slides along the face it would cross
-            zn = geometry.push_out(zn, clearance)
+            zn = geometry.push_out(zn, clearance, previous=zt)
         elif np.abs(zn.real).max() > limit or np.abs(zn.imag).max() > limit:  # a wall stops the centre
             zn = np.clip(zn.real, -limit, limit) + 1j * np.clip(zn.imag, -limit, limit)
         z[:, t + 1] = zn

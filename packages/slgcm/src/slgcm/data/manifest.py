@@ -16,7 +16,8 @@ from slgcm.model.geometry import Geometry, GeometryError, parse_geometry
 
 __all__ = ["SUPPORTED_SCHEMA_VERSIONS", "TRAINING_FIELDS", "Manifest", "ShardInfo", "read_manifest"]
 
-SUPPORTED_SCHEMA_VERSIONS = (1,)
+#: 1: an arena that is its bounding box (``arena``), with or without ``geometry``; 2: any arena, ``geometry`` required.
+SUPPORTED_SCHEMA_VERSIONS = (1, 2)
 #: The fields a training batch needs; ``ego_vel`` may be replaced by another (T, 3) field such as ``odom_ego_vel``.
 TRAINING_FIELDS = ("init_pos", "init_hd", "ego_vel", "target_pos", "target_hd")
 
@@ -197,6 +198,8 @@ def _parse_manifest(root: Path, raw: dict) -> Manifest:
         shards.append(ShardInfo(split=split, index=_number(s, "index", int, positive=False), path=root / rel,
                                 n_trajectories=_number(s, "n_trajectories", int, positive=False), sha256=sha))
     geometry = None
+    if raw["schema_version"] >= 2 and raw.get("geometry") is None:
+        raise _Malformed("the arena's 'geometry' object (schema_version 2: the arena is not its bounding box), got none")
     if raw.get("geometry") is not None:  # null is read as absent, as a writer with no geometry may put it
         try:
             geometry = parse_geometry(raw["geometry"], arena_extent=extent)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from trajgen.config import GenerationConfig, from_dict
-from trajgen.dataset.schema import SCHEMA_VERSION
+from trajgen.dataset.schema import READABLE_SCHEMA_VERSIONS
 from trajgen.errors import ConfigError, DatasetError
 
 # value kinds of the specs below
@@ -193,8 +193,12 @@ def manifest_problem(out: Path) -> tuple[dict | None, str | None]:
         return None, str(exc)
     if not isinstance(m, dict):
         return None, f"{path}: expected a JSON object, got {type(m).__name__}"
-    if m.get("schema_version") != SCHEMA_VERSION:
-        return None, f"{path}: expected schema_version {SCHEMA_VERSION}, got {_short(m.get('schema_version'))}"
+    version = m.get("schema_version")
+    if version not in READABLE_SCHEMA_VERSIONS or isinstance(version, bool):
+        return None, (f"{path}: expected schema_version {' or '.join(map(str, READABLE_SCHEMA_VERSIONS))}, got "
+                      f"{_short(version)}; a newer trajgen wrote it")
+    if version >= 2 and not isinstance(m.get("geometry"), dict):
+        return None, f"{path}: expected the arena's geometry object (schema_version 2), got {_short(m.get('geometry'))}"
     missing = [k for k in MANIFEST if k not in m]
     if missing:
         return None, f"{path} lacks the key(s) {', '.join(missing)}"

@@ -15,7 +15,7 @@ from trajgen.dataset.atomic import write_json
 from trajgen.dataset.card import write_card
 from trajgen.dataset.checks import MANIFEST, describe_path, manifest_problem
 from trajgen.dataset.plan import plan_shards, verified_receipt
-from trajgen.dataset.schema import SCHEMA_VERSION, concrete_shape, field_specs
+from trajgen.dataset.schema import concrete_shape, field_specs, schema_version_for
 from trajgen.dataset.shards import read_shard, sha256_of
 from trajgen.errors import ConfigError, DatasetError
 
@@ -140,7 +140,7 @@ def finalize(out: Path, cfg: GenerationConfig, *, name: str | None = None, verif
         s["n_shards"] += 1
         s["n_trajectories"] += r["n_trajectories"]
     manifest = {
-        "schema_version": SCHEMA_VERSION,
+        "schema_version": schema_version_for(cfg.env.arena.is_its_box),
         "dataset_version": cfg.dataset_version,
         "name": name or out.resolve().name,
         "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),

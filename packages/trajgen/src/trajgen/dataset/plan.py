@@ -14,7 +14,7 @@ import numpy as np
 
 from trajgen.config import GenerationConfig
 from trajgen.dataset.checks import RECEIPT, check, check_shard_entry, read_json
-from trajgen.dataset.schema import SCHEMA_VERSION
+from trajgen.dataset.schema import schema_version_for
 from trajgen.dataset.shards import sha256_of, shard_name
 from trajgen.errors import ConfigError, DatasetError
 
@@ -84,7 +84,7 @@ def shard_lock_path(out: Path, spec: ShardSpec) -> Path:
 def shard_metadata(cfg: GenerationConfig, spec: ShardSpec) -> dict[str, str | int]:
     """The key-value metadata stored in the shard file itself (Parquet schema metadata, HDF5 attributes)."""
     return {
-        "schema_version": SCHEMA_VERSION,
+        "schema_version": schema_version_for(cfg.env.arena.is_its_box),
         "split": spec.split,
         "shard_index": spec.global_index,
         "seed": f"{cfg.seed}/{spec.global_index}",

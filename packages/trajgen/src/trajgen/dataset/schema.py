@@ -1,8 +1,18 @@
-"""Field names, dtypes and shapes of schema version 1 (datasets/FORMAT.md)."""
+"""Field names, dtypes and shapes of the dataset schema (datasets/FORMAT.md), and its versions."""
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 1
+#: The newest schema: 2 adds the arena ``geometry`` that a reader needs when the arena is not its bounding box.
+SCHEMA_VERSION = 2
+#: The versions trajgen writes and reads: 1 for an arena that is its bounding box (a square or a rectangle with
+#: nothing inside), so that such datasets stay byte for byte what they were; 2 for every other arena, so that a
+#: reader that knows only version 1 (and would take the bounding box for the arena) refuses it.
+READABLE_SCHEMA_VERSIONS = (1, 2)
+
+
+def schema_version_for(arena_is_its_box: bool) -> int:
+    """The schema version of a dataset whose arena is (True) or is not (False) its bounding box."""
+    return 1 if arena_is_its_box else 2
 
 # (name, dtype, shape with "T" for the number of steps)
 CORE_FIELDS: tuple[tuple[str, str, tuple], ...] = (
