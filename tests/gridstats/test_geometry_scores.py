@@ -74,9 +74,10 @@ def test_a_field_along_one_wall_of_a_circle_scores_high_and_a_central_blob_low()
     blob = np.exp(-(r**2) / (2 * 0.6**2))
     maps = np.where(vis, np.stack([east, blob]), np.nan)
     s = gs.border_scores(maps, wall_distance=wall_distances(g, EXT, n, in_bins=True))
-    # 21 of the arc's 25 wall bins: the other 4 lie just past its ends (at -6, -2, 92 and 96 degrees), as near
-    # to its end points as the rim bins are to the arc
-    assert s["border"][0] > 0.5 and s["border_cm"][0] == 21 / 25, s
+    # 29 of the arc's 33 wall bins (the pixelated rim within one bin of where 2 % of the bins nearest the arc
+    # begin): the other 4 lie just past its ends (at -6, -2, 92 and 96 degrees), as near to its end points as
+    # the rim bins are to the arc
+    assert s["border"][0] > 0.5 and s["border_cm"][0] == 29 / 33, s
     assert s["border"][1] < 0, s
 
 
@@ -188,3 +189,19 @@ def test_a_square_geometry_scores_exactly_as_no_geometry(synth, rng, bins):
     plain = gs.score(pos, hd, act, extent=EXT, bins=bins)
     for key in ("border", "border_cm", "border_dm", "score_60", "spatial_info"):
         np.testing.assert_array_equal(np.asarray(with_g[key]), np.asarray(plain[key]))
+
+
+def test_a_few_bins_reached_once_by_a_wall_do_not_stand_for_the_wall():
+    """Two stray visited bins a bin nearer one wall than the rest of the visited region: a field over them alone
+    covers 2 of that wall's bins, not the whole wall (with the nearest visited bin as the wall's edge, C_M = 1)."""
+    g = parse_geometry(square_block(L))
+    n = 32
+    vis = np.zeros((n, n), dtype=bool)
+    vis[2:-2, 2:-2] = True
+    vis[1, 15:17] = True  # the strays, nearer the wall at row 0
+    c = np.arange(n) + 0.5
+    y, x = np.meshgrid(c, c, indexing="ij")
+    stray_field = np.exp(-((y - 1.5) ** 2 + (x - 16) ** 2) / 1.0)
+    maps = np.where(vis, stray_field, np.nan)[None]
+    s = gs.border_scores(maps, wall_distance=wall_distances(g, EXT, n, in_bins=True), min_area=0.001)
+    assert s["border_cm"][0] < 0.2, s

@@ -118,10 +118,12 @@ def border_scores(maps: ArrayLike, *, threshold: float = 0.3, min_area: float = 
     wall_distance : (n_walls, ny, nx) float array, bins, optional, keyword-only
         Distance from each bin centre to each real wall (:func:`gridstats.geometry.wall_distances` with
         ``in_bins=True``), instead of the edges of the visited region. The agent's centre stays away from the
-        walls, so for each map a wall's bins are the visited bins less than one bin farther from it than the
-        visited bin nearest it; a bin's distance to the walls is ``min_w(D_w - Dmin_w) + 0.5`` (``D_w`` its
-        distance to wall w, ``Dmin_w`` that of the visited bin nearest w), so the wall's bins are 0.5 to 1.5 bin
-        away; d_m divides by the largest such distance over the visited bins plus 0.5 bin. On a rectangle with
+        walls, so for each map a wall's bins are the visited bins less than one bin farther from it than where
+        the visited region begins along it, ``Dmin_w``: the distance that 2 % of the visited bins nearer that
+        wall than any other lie within (the nearest one where there are fewer than 25; a few bins that the
+        agent reached once, rubbing the wall, must not stand for the whole wall); a bin's distance to the walls
+        is ``min_w(max(D_w - Dmin_w, 0)) + 0.5`` (``D_w`` its distance to wall w), so the wall's bins are 0.5
+        to 1.5 bin away; d_m divides by the largest such distance over the visited bins plus 0.5 bin. On a rectangle with
         one wall per side this is the default computation (to rounding) for an even number of visited rows and
         columns (for an odd number the divisor is half a bin larger).
 
@@ -223,9 +225,10 @@ def _real_walls(labels: NDArray[np.int64], visited: NDArray[np.bool_], kmax: int
     cm = np.zeros(U)
     dist = np.full(visited.shape, np.inf)
     key_all = u[:, None, None] * (kmax + 1) + labels
-    for d in wall_distance:  # one wall at a time: temporaries stay (U, ny, nx) whatever the number of walls
+    owner = np.argmin(wall_distance, axis=0)  # (ny, nx): the wall each bin is nearest
+    for w, d in enumerate(wall_distance):  # one wall at a time: temporaries stay (U, ny, nx) whatever the walls
         dw = np.where(visited, d, np.inf)
-        nearest = dw.min(axis=(-2, -1))  # inf for a map without a visited bin
+        nearest = _wall_edge(np.where(owner == w, dw, np.inf))
         with np.errstate(invalid="ignore"):
             rel = dw - nearest[:, None, None]  # inf where unvisited, NaN in an empty map
             on_wall = rel < _ONE_BIN
@@ -235,10 +238,29 @@ def _real_walls(labels: NDArray[np.int64], visited: NDArray[np.bool_], kmax: int
             cov = np.where(n_wall[:, None] > 0, counts / n_wall[:, None], 0.0)
         if kmax:
             cm = np.maximum(cm, cov.max(axis=1))
-        dist = np.fmin(dist, rel + 0.5)
+        dist = np.fmin(dist, np.maximum(rel, 0.0) + 0.5)
     dist = np.where(visited, dist, 0.0)  # unvisited bins carry no weight; 0 keeps 0 * distance finite
     half = np.where(visited, dist, -np.inf).max(axis=(-2, -1)) + 0.5
     return cm, dist, half
+
+
+#: The share of the visited bins nearest a wall that may lie nearer it than the band its bins start (see
+#: :func:`_wall_edge`).
+_STRAY = 0.02
+
+
+def _wall_edge(dw: FloatArray) -> FloatArray:
+    """Where each map's visited bins begin along one wall (U,), in bins: the distance that ``_STRAY`` of the
+    visited bins nearest that wall (``dw`` (U, ny, nx), inf elsewhere) lie nearer than, at least the nearest.
+
+    The nearest visited bin alone would let a few bins that a robot reached once, rubbing the wall, stand for the
+    wall: a field over those one or two bins would cover "the whole wall" (C_M = 1) and every bin of the map
+    would seem a bin farther from it than it is.
+    """
+    flat = np.sort(dw.reshape(dw.shape[0], -1), axis=1)
+    n = np.isfinite(flat).sum(axis=1)
+    k = np.clip(np.round(_STRAY * n).astype(np.intp), 0, np.maximum(n - 1, 0))
+    return flat[np.arange(len(flat)), k]
 
 
 def _first_true(mask: NDArray[np.bool_]) -> NDArray[np.intp]:
