@@ -153,16 +153,27 @@ def compose_cfg(tmp_path):
     GlobalHydra.instance().clear()
 
 
+def _train_smoke(data_root, out, *, seed, snapshot_every=None):
+    """Train the smoke preset on ``data_root`` into ``out``; the path of its last.ckpt."""
+    from slgcm.training.train import train
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=["experiment=smoke", f"data.root={data_root}", f"paths.output_dir={out}",
+                                          f"callbacks.activation_snapshots.every_n_steps={snapshot_every or 'null'}",
+                                          f"seed={seed}"])
+    GlobalHydra.instance().clear()
+    train(cfg)
+    return Path(out) / "checkpoints" / "last.ckpt"
+
+
+@pytest.fixture(scope="session")
+def train_smoke():
+    """``train_smoke(data_root, out, seed=, snapshot_every=None)``: the smoke preset trained; its last.ckpt."""
+    return _train_smoke
+
+
 @pytest.fixture(scope="session")
 def trained(tmp_path_factory, dataset_parquet):
     """A smoke network trained for 20 steps (seed 7): its last.ckpt."""
-    from slgcm.training.train import train
-
-    out = tmp_path_factory.mktemp("trained")
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        cfg = compose("train", overrides=["experiment=smoke", f"data.root={dataset_parquet}", f"paths.output_dir={out}",
-                                          "callbacks.activation_snapshots.every_n_steps=null", "seed=7"])
-    GlobalHydra.instance().clear()
-    train(cfg)
-    return out / "checkpoints" / "last.ckpt"
+    return _train_smoke(dataset_parquet, tmp_path_factory.mktemp("trained"), seed=7)

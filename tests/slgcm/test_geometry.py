@@ -12,8 +12,6 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 
 from slgcm.data.manifest import read_manifest
 from slgcm.errors import ConfigError, DatasetError
@@ -21,7 +19,6 @@ from slgcm.model.cells import PlaceCells
 from slgcm.model.geometry import Geometry, parse_geometry, points_in_polygon
 from slgcm.outputs.export import export_activations
 from slgcm.training.build import build_parts, load_checkpoint
-from slgcm.training.train import config_dir
 
 BIN = Path(sys.executable).parent
 HALF = 1.0  # the fixture datasets' arena is [-1, 1]^2 (side 2 m)
@@ -204,21 +201,13 @@ def test_same_free_area_ignores_start_vertex_orientation_and_rounding():
 # --- through training, the checkpoint and export -----------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def circle_run(tmp_path_factory, dataset_parquet):
+def circle_run(tmp_path_factory, dataset_parquet, train_smoke):
     """A smoke network trained for 20 steps on a circle-arena dataset (a copy of the fixture dataset with a circle
     geometry in its manifest), snapshots on: (dataset, last.ckpt, run dir)."""
-    from slgcm.training.train import train
-
     base = tmp_path_factory.mktemp("geom")
     root = with_geometry(shutil.copytree(dataset_parquet, base / "circle"), circle_block())
     out = base / "run"
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        cfg = compose("train", overrides=["experiment=smoke", f"data.root={root}", f"paths.output_dir={out}",
-                                          "callbacks.activation_snapshots.every_n_steps=20", "seed=3"])
-    GlobalHydra.instance().clear()
-    train(cfg)
-    return root, out / "checkpoints" / "last.ckpt", out
+    return root, train_smoke(root, out, seed=3, snapshot_every=20), out
 
 
 def _geometry_key(path):
