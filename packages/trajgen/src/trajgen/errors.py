@@ -32,6 +32,11 @@ class DatasetError(InputError):
     """A dataset folder or shard is missing, corrupted, malformed or belongs to another dataset."""
 
 
+class SourceError(InputError):
+    """A log given to ``trajgen import`` is unreadable, malformed (stamps going backwards, a missing topic or
+    column, an unsupported message type) or too short for one window."""
+
+
 class RuntimeFailure(TrajgenError):
     """The input was fine but the run could not complete; rerunning the same command resumes it."""
 
