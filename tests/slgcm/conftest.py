@@ -131,6 +131,12 @@ def dataset_h5(tmp_path_factory):
     return write_dataset(tmp_path_factory.mktemp("ds") / "h5", fmt="h5")
 
 
+@pytest.fixture(scope="session")
+def dataset_writer():
+    """:func:`write_dataset` itself, for fixtures of any scope."""
+    return write_dataset
+
+
 @pytest.fixture
 def make_dataset(tmp_path):
     def make(name="ds", **kw):

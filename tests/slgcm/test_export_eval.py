@@ -182,9 +182,11 @@ def test_cli_damaged_shard_one_line(trained, make_dataset, tmp_path, fmt):
             assert msg in p.stderr and shard.name in p.stderr
 
 
-@pytest.mark.parametrize("kw,msg", [(dict(dt=0.05), "training step dt"), (dict(side=3.0), "training arena")])
-def test_export_and_eval_refuse_another_dt_or_arena(trained, make_dataset, tmp_path, kw, msg):
-    """The smoke network was trained at dt 0.1 s in a 2 m box: other data would decode silently wrong."""
+@pytest.mark.parametrize("kw,msg", [(dict(dt=0.05), "training step dt"),
+                                    (dict(side=3.0), "expected positions inside the network's training arena")])
+def test_export_and_eval_refuse_another_dt_or_positions_outside(trained, make_dataset, tmp_path, kw, msg):
+    """The smoke network was trained at dt 0.1 s in a 2 m box: data at another dt, or walks over a 3 m box, would
+    decode silently wrong (issue 17: another arena is refused only where its positions leave the training one)."""
     from slgcm.errors import ConfigError
 
     other = make_dataset("other", **kw)

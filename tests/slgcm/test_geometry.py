@@ -2,7 +2,6 @@
 carried by the checkpoint into every activation file, and refused where it differs from the training arena."""
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -200,12 +199,21 @@ def test_same_free_area_ignores_start_vertex_orientation_and_rounding():
 
 # --- through training, the checkpoint and export -----------------------------------------------------------------
 
+def in_arena(root, half):
+    """Set the manifest's arena to the square [-half, half]^2 (the walks written stay where they are)."""
+    path = Path(root) / "manifest.json"
+    m = json.loads(path.read_text())
+    m["arena"] = {"side_m": 2 * half, "xmin": -half, "xmax": half, "ymin": -half, "ymax": half}
+    path.write_text(json.dumps(m, indent=1))
+    return Path(root)
+
+
 @pytest.fixture(scope="module")
-def circle_run(tmp_path_factory, dataset_parquet, train_smoke):
-    """A smoke network trained for 20 steps on a circle-arena dataset (a copy of the fixture dataset with a circle
-    geometry in its manifest), snapshots on: (dataset, last.ckpt, run dir)."""
+def circle_run(tmp_path_factory, dataset_writer, train_smoke):
+    """A smoke network trained for 20 steps on a circle-arena dataset (the fixture's walks over a 1.4 m square, to
+    ±0.686 m, inside the circle of radius 1 m its manifest gives), snapshots on: (dataset, last.ckpt, run dir)."""
     base = tmp_path_factory.mktemp("geom")
-    root = with_geometry(shutil.copytree(dataset_parquet, base / "circle"), circle_block())
+    root = with_geometry(in_arena(dataset_writer(base / "circle", side=1.4), HALF), circle_block())
     out = base / "run"
     return root, train_smoke(root, out, seed=3, snapshot_every=20), out
 
@@ -267,24 +275,64 @@ def test_a_square_geometry_dataset_is_the_arena_of_a_network_trained_without_one
     assert json.loads(_geometry_key(out)) == square_block()
 
 
-def test_an_arena_geometry_other_than_the_training_one_is_refused(circle_run, trained, make_dataset, tmp_path):
+def test_positions_outside_the_training_free_area_are_refused_whatever_the_data_arena(circle_run, trained,
+                                                                                       make_dataset, tmp_path):
+    """Issue 17: the data's arena may differ from the training arena; its positions may not leave the training
+    free area. The fixture walks fill the 2 m square (to ±0.98 m): outside a circle-trained network's circle, inside
+    a square-trained network's square whatever geometry the data's manifest claims."""
     from slgcm.outputs.evaluate import evaluate
+    from slgcm.outputs.export import OUTSIDE_TOLERANCE_M, check_data
 
     _, circle_ckpt, _ = circle_run
     square = make_dataset("square")  # no geometry: the rectangle
     holed = with_geometry(make_dataset("holed"), square_block([HOLE]))
     circle = with_geometry(make_dataset("circle"), circle_block())
-    for ckpt, data in ((circle_ckpt, square), (circle_ckpt, holed), (trained, circle), (trained, holed)):
-        with pytest.raises(ConfigError, match="expected the training arena's geometry"):
-            export_activations(ckpt, data, tmp_path / "x.h5")
-        with pytest.raises(ConfigError, match="expected the training arena's geometry"):
-            evaluate(ckpt, data)
+    for data in (square, holed):
+        with pytest.raises(ConfigError, match="expected positions inside the network's training arena"):
+            export_activations(circle_ckpt, data, tmp_path / "x.h5")
+        with pytest.raises(ConfigError, match="expected positions inside the network's training arena"):
+            evaluate(circle_ckpt, data)
     assert not list(tmp_path.glob("*.h5")) and not list(tmp_path.glob(".*tmp*"))
-    # on the command line: one line, status 2
+    # the fraction refused is the fraction of positions beyond the 64-gon (by more than the tolerance)
+    loaded = load_checkpoint(circle_ckpt)
+    m = read_manifest(square)
+    from slgcm.data.shards import read_shard
+
+    arrays = [read_shard(m, s, ("init_pos", "target_pos")) for s in m.split_shards("eval")]
+    xy = np.concatenate([np.concatenate([a["init_pos"], a["target_pos"].reshape(-1, 2)]) for a in arrays])
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    import warnings
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        got = check_data(loaded, m, "eval", allow_outside=True)
+    # the 64-gon lies between its inscribed circle and the circle through its vertices (radius HALF)
+    assert got.n_positions == len(xy)
+    assert (r > HALF + OUTSIDE_TOLERANCE_M).sum() <= got.n_outside <= (r > HALF * np.cos(np.pi / 64)).sum()
+    assert [str(w.message).split(" %")[0] for w in seen] == [f"{100 * got.outside_fraction:.2f}"]
+    assert 0.21 < got.outside_fraction < 0.5  # above 1 - π/4 of a uniform square: clipped walks linger at walls
+    # a square-trained network accepts data of another arena whose positions lie in its square
+    for data in (circle, holed):
+        out = export_activations(trained, data, tmp_path / f"{data.name}.npz", max_trajectories=4)
+        with np.load(out) as z:
+            assert float(z["outside_fraction"]) == 0.0
+        assert evaluate(trained, data, max_trajectories=4).n == 4
+    # and a circle-trained network accepts a smaller square whose walks stay inside its circle
+    small = make_dataset("small", side=1.2)
+    assert evaluate(circle_ckpt, small, max_trajectories=4).n == 4
+    # on the command line: one line, status 2, naming both extents
     p = subprocess.run([str(BIN / "slgcm-export"), str(circle_ckpt), "--data", str(square), "--out",
                         str(tmp_path / "x.h5")], capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 2 and "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0, p.stderr
-    assert "circle of 64 vertices" in p.stderr and "rectangle of 4 vertices" in p.stderr, p.stderr
+    assert "training arena x [-1, 1] y [-1, 1] m (circle of 64 vertices)" in p.stderr, p.stderr
+    assert "the data spanning x [-0.98" in p.stderr and "--allow-outside" in p.stderr, p.stderr
+
+
+def test_outside_counts_holes_and_spares_the_tolerance():
+    g = parse_geometry(square_block([HOLE]))
+    pts = np.array([[0.0, 0.0], [0.4, 0.4], [0.205, 0.4], [1.005, 0.0], [1.02, 0.0], [-1.009, -1.009]])
+    assert g.outside(pts, 0.01).tolist() == [False, True, False, False, True, True]
+    assert g.outside(pts).tolist() == [False, True, True, True, True, True]
 
 
 def test_cli_malformed_geometry_one_line(trained, make_dataset, tmp_path):

@@ -9,7 +9,7 @@ run: the same command can succeed once the cause is gone).
 from __future__ import annotations
 
 __all__ = ["SlgcmError", "DatasetError", "ConfigError", "CheckpointError", "TrainingError", "StorageError",
-           "one_line"]
+           "DataWarning", "one_line"]
 
 
 class SlgcmError(Exception):
@@ -42,6 +42,10 @@ class StorageError(SlgcmError):
 
     exit_code = 1
 
+
+class DataWarning(UserWarning):
+    """Data a network runs on lie outside what it was trained on (positions allowed outside its arena, speeds far
+    from its training speeds). The command-line tools print it as one line, ``PROG: warning: ...``, and go on."""
 
 
 def one_line(message: object) -> str:

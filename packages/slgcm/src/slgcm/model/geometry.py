@@ -129,6 +129,34 @@ class Geometry:
             inside &= ~points_in_polygon(points, hole)
         return inside
 
+    def outside(self, points: np.ndarray, tolerance_m: float = 0.0) -> np.ndarray:
+        """Whether each point lies outside the free area by more than ``tolerance_m``.
+
+        Parameters
+        ----------
+        points : numpy.ndarray of shape (..., 2), metres
+        tolerance_m : float
+            A point outside the free area (beyond the boundary, or inside a hole) counts only when it is farther
+            than this from every edge of the boundary and of the holes (m).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (...)
+        """
+        p = np.asarray(points, dtype=np.float64)
+        out = ~self.contains(p)
+        if tolerance_m > 0 and out.any():
+            q = p[out]
+            near = np.zeros(len(q), dtype=bool)
+            for poly in (self.boundary, *self.holes):
+                a, b = poly, np.roll(poly, -1, axis=0)
+                for (ax, ay), (bx, by) in zip(a, b, strict=True):
+                    dx, dy = bx - ax, by - ay
+                    s = np.clip(((q[:, 0] - ax) * dx + (q[:, 1] - ay) * dy) / max(dx * dx + dy * dy, 1e-300), 0, 1)
+                    near |= np.hypot(q[:, 0] - ax - s * dx, q[:, 1] - ay - s * dy) <= tolerance_m
+            out[out] = ~near
+        return out
+
     def sample(self, n: int, rng: np.random.Generator, box=None) -> np.ndarray:
         """``n`` points (n, 2) uniform over the free area, by rejection from ``box`` (default ``extent``).
 

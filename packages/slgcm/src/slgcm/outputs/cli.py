@@ -7,14 +7,16 @@ the final name until it is complete, and an interrupted write leaves no temporar
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from slgcm.errors import ConfigError, SlgcmError
+from slgcm.errors import ConfigError, DataWarning, SlgcmError
 from slgcm.exits import error_line
 
 __all__ = ["export_app", "eval_app", "export_main", "eval_main", "EXIT_STATUS"]
@@ -29,6 +31,29 @@ export_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
 eval_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
 VERIFY = typer.Option("--verify/--no-verify", help="check each shard's sha256 against the manifest before "
                       "reading it (values are checked either way: finite, positions inside the arena)")
+
+
+ALLOW_OUTSIDE = typer.Option(
+    "--allow-outside", help="run also where positions lie outside the network's training arena (a log recorded "
+    "elsewhere), with a one-line warning giving the fraction outside; without it such data are refused. Decoded "
+    "positions outside the training arena are meaningless: the place cells cover that arena only")
+
+
+@contextlib.contextmanager
+def _warning_lines(prog: str):
+    """Show every :class:`DataWarning` as one line ``PROG: warning: ...`` on stderr, as it is raised."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", DataWarning)
+        shown = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, DataWarning):
+                print(f"{prog}: warning: {' '.join(str(message).split())}", file=sys.stderr)
+            else:
+                shown(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        yield
 
 
 def _fail(prog: str, exc: Exception, out: Path | None = None) -> None:
@@ -60,15 +85,18 @@ def export(
     untrained_network: Annotated[bool, typer.Option(
         "--untrained", help="export the network before training instead: the same architecture and seed, weights "
         "drawn afresh (the untrained-network null for settings such as --window-steps)")] = False,
+    allow_outside: Annotated[bool, ALLOW_OUTSIDE] = False,
 ) -> None:
     """Write linear-layer and LSTM activations, true and decoded poses per step (docs/activations.md)."""
     from slgcm.outputs.export import export_activations
 
     try:
-        path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
-                                  max_trajectories=max_trajectories, target_null=target_null, null_seed=null_seed,
-                                  verify=verify, lstm_cell=lstm_cell, window_steps=window_steps,
-                                  untrained_network=untrained_network)
+        with _warning_lines("slgcm-export"):
+            path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
+                                      max_trajectories=max_trajectories, target_null=target_null,
+                                      null_seed=null_seed, verify=verify, lstm_cell=lstm_cell,
+                                      window_steps=window_steps, untrained_network=untrained_network,
+                                      allow_outside=allow_outside)
     except (SlgcmError, OSError) as exc:
         _fail("slgcm-export", exc, out)
     print(path)
@@ -88,6 +116,7 @@ def evaluate(
                      "run directory's csv/metrics.csv, when there is one"),
     ] = None,
     verify: Annotated[bool, VERIFY] = True,
+    allow_outside: Annotated[bool, ALLOW_OUTSIDE] = False,
 ) -> None:
     """Path-integration accuracy: decoding error versus time step (a table and a plot), and the training curves."""
     from slgcm.outputs.curves import metrics_beside, plot_training_curves, read_metrics
@@ -97,8 +126,9 @@ def evaluate(
     try:
         if out.exists() and not out.is_dir():
             raise ConfigError(f"expected --out to be a directory, got {out} which is a file")
-        result = run_eval(ckpt, data, split=split, batch_size=batch_size, max_trajectories=max_trajectories,
-                          verify=verify)
+        with _warning_lines("slgcm-eval"):
+            result = run_eval(ckpt, data, split=split, batch_size=batch_size, max_trajectories=max_trajectories,
+                              verify=verify, allow_outside=allow_outside)
         out.mkdir(parents=True, exist_ok=True)
         table = write_table(result, out / "decoding_error.csv")
         plot = plot_errors(result, out / "decoding_error.png")

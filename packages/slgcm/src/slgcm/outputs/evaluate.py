@@ -12,7 +12,7 @@ import numpy as np
 from slgcm.atomic import atomic_path, save_figure
 from slgcm.data.manifest import read_manifest
 from slgcm.errors import ConfigError
-from slgcm.outputs.export import check_compatible, iter_split, run_network
+from slgcm.outputs.export import check_compatible, check_data, iter_split, run_network
 from slgcm.training.build import Loaded, load_checkpoint
 
 __all__ = ["EvalResult", "evaluate", "write_table", "plot_errors"]
@@ -52,17 +52,25 @@ class EvalResult:
 
 
 def evaluate(ckpt: str | Path | Loaded, data: str | Path, split: str = "eval", batch_size: int = 500,
-             max_trajectories: int | None = None, verify: bool = True) -> EvalResult:
+             max_trajectories: int | None = None, verify: bool = True, allow_outside: bool = False) -> EvalResult:
     """Decode position (mean of the top-k place-cell centres) and heading after every step of every trajectory.
 
-    ``verify`` checks each shard's sha256 against the manifest before reading it.
+    ``verify`` checks each shard's sha256 against the manifest before reading it. The data are first checked
+    against the training data (:func:`slgcm.outputs.export.check_data`): the same ``dt``; positions inside the
+    training arena unless ``allow_outside`` (then a :class:`slgcm.errors.DataWarning` gives the fraction outside,
+    where the decoding error measures only how far the positions lie from the arena); speeds near the training
+    speeds, else a warning.
     """
     loaded = ckpt if isinstance(ckpt, Loaded) else load_checkpoint(ckpt)
     manifest = read_manifest(data)
     check_compatible(loaded, manifest)
     if batch_size < 1:
         raise ConfigError(f"expected batch_size >= 1, got {batch_size}")
+    if max_trajectories is not None and max_trajectories < 1:
+        raise ConfigError(f"expected max_trajectories >= 1, got {max_trajectories}")
     velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")
+    check_data(loaded, manifest, split, max_trajectories=max_trajectories, velocity_field=velocity_field,
+               verify=verify, allow_outside=allow_outside)
     T = manifest.T
     s_pos, s_pos2, s_hd, n = np.zeros(T), np.zeros(T), np.zeros(T), 0
     for block in iter_split(manifest, split, block_rows=batch_size, max_trajectories=max_trajectories,

@@ -6,7 +6,9 @@ import contextlib
 import copy
 import dataclasses
 import json
+import warnings
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +17,8 @@ import torch
 from slgcm.data.inputs import apply_velocity_input, check_window_steps, tile_windows
 from slgcm.data.manifest import Manifest, read_manifest
 from slgcm.data.shards import iter_shard_blocks
-from slgcm.errors import ConfigError
+from slgcm.data.speeds import speed_warning, step_speeds
+from slgcm.errors import ConfigError, DataWarning
 from slgcm.model.cells import HeadDirectionCells, PlaceCells
 from slgcm.model.geometry import Geometry
 from slgcm.model.network import GridCellNet
@@ -24,7 +27,8 @@ from slgcm.outputs.writers import open_writer
 from slgcm.training.build import Loaded, load_checkpoint
 
 __all__ = ["EXPORT_FIELDS", "run_network", "iter_split", "export_activations", "export_shapes", "export_meta",
-           "check_compatible", "mixture_weights", "target_mixture", "untrained"]
+           "check_compatible", "check_data", "DataCheck", "training_area", "OUTSIDE_TOLERANCE_M",
+           "mixture_weights", "target_mixture", "untrained"]
 
 #: Dataset fields an export reads.
 EXPORT_FIELDS = ("traj_id", "init_pos", "init_hd", "ego_vel", "target_pos", "target_hd")
@@ -130,8 +134,9 @@ def export_meta(place: PlaceCells, hd: HeadDirectionCells, extent, config: dict,
                 split: str, geometry: Geometry | None = None) -> dict:
     """Constant keys of an export: arena, cell tunings, configuration and provenance.
 
-    ``geometry`` is the dataset manifest's (docs/activations.md), whose free area export has checked to be the
-    place cells' (:func:`check_compatible`); the key is left out when the dataset has none.
+    ``geometry`` is the dataset manifest's (docs/activations.md): the arena the positions were recorded in, which
+    may differ from the training arena the place cells cover (:func:`check_data` checks that the positions lie in
+    the latter); the key is left out when the dataset has none.
     """
     meta = {
         "extent": np.asarray(extent, dtype=np.float64).reshape(2, 2),
@@ -191,11 +196,11 @@ def untrained(loaded: Loaded) -> Loaded:
 
 
 def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
-    """Refuse a dataset whose step duration, arena or arena geometry differs from the training data's.
+    """Refuse a dataset whose step duration differs from the training data's.
 
-    The network integrates per step: at another ``dt`` the same speeds mean other displacements, and place cells
-    cover the training arena only, so the decoded positions would be silently wrong. Longer trajectories (another
-    ``T``) are fine. Checkpoints without the ``dataset`` provenance are not checked.
+    The network integrates per step: at another ``dt`` the same speeds mean other displacements, so the decoded
+    positions would be silently wrong. Longer trajectories (another ``T``) and another arena are fine here; where
+    the positions lie is :func:`check_data`'s. Checkpoints without the ``dataset`` provenance are not checked.
 
     Raises
     ------
@@ -205,34 +210,133 @@ def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
     dt = trained.get("dt")
     if dt is not None and not np.isclose(float(dt), manifest.dt, rtol=1e-6, atol=0.0):
         raise ConfigError(f"expected a dataset with the training step dt = {dt} s, got dt = {manifest.dt} s in "
-                          f"{manifest.root}; the network integrates per step, so its outputs would be wrong")
-    extent = trained.get("extent")
-    if extent is not None and not np.allclose(np.asarray(extent, np.float64), manifest.extent, atol=1e-6):
-        raise ConfigError(f"expected the training arena {np.asarray(extent).tolist()} (m), got "
-                          f"{manifest.extent.tolist()} in {manifest.root}; the place cells only cover the training arena")
-    # The free areas, a missing geometry read as the rectangle `extent` (a square dataset written with a geometry
-    # block matches a network trained before there were any). Compared even without the `dataset` provenance: the
-    # place cells carry their own.
+                          f"{manifest.root}; the network integrates per step, so its outputs would be wrong "
+                          "(resample the log to the training dt, e.g. trajgen import --dt)")
+
+
+#: How far (m) a position may lie outside the training free area before it counts as outside: float32 rounding and
+#: foreign writers' margins (trajgen's robot keeps its clearance from every wall, so its positions lie well inside).
+OUTSIDE_TOLERANCE_M = 0.01
+#: Steps kept at most for the speed medians of :func:`check_data` (the exceedances are counted over all).
+SPEED_SAMPLE_STEPS = 4_000_000
+
+
+@dataclass(frozen=True)
+class DataCheck:
+    """What :func:`check_data` found in the trajectories a network is run on.
+
+    Attributes
+    ----------
+    n_positions : int
+        Ground-truth positions checked (``init_pos`` and every ``target_pos``).
+    n_outside : int
+        Those outside the training free area by more than ``OUTSIDE_TOLERANCE_M``.
+    position_range : numpy.ndarray of shape (2, 2)
+        ``[[xmin, xmax], [ymin, ymax]]`` of the positions (m).
+    speed_warning : str or None
+        :func:`slgcm.data.speeds.speed_warning` of the data's speeds against the checkpoint's record.
+    """
+
+    n_positions: int
+    n_outside: int
+    position_range: np.ndarray
+    speed_warning: str | None
+
+    @property
+    def outside_fraction(self) -> float:
+        """Fraction of the positions outside the training free area."""
+        return self.n_outside / self.n_positions if self.n_positions else 0.0
+
+
+def _span(extent) -> str:
+    (x0, x1), (y0, y1) = np.asarray(extent, dtype=np.float64).reshape(2, 2)
+    return f"x [{x0:.4g}, {x1:.4g}] y [{y0:.4g}, {y1:.4g}] m"
+
+
+def training_area(loaded: Loaded) -> Geometry:
+    """The free area the network's place cells were trained on: its geometry, or the rectangle of its extent."""
     place = loaded.place
-    trained_area = place.geometry or Geometry.rectangle(place.extent.double().numpy())
-    data_area = manifest.geometry or Geometry.rectangle(manifest.extent)
-    if not trained_area.same_free_area(data_area):
-        raise ConfigError(f"expected the training arena's geometry ({_describe(trained_area)}), got "
-                          f"{_describe(data_area)} in {manifest.root}; the place cells only cover the free area "
-                          "they were trained on")
+    return place.geometry or Geometry.rectangle(place.extent.double().numpy())
+
+
+def check_data(loaded: Loaded, manifest: Manifest, split: str = "eval", *, max_trajectories: int | None = None,
+               velocity_field: str = "ego_vel", verify: bool = True, allow_outside: bool = False) -> DataCheck:
+    """Check the trajectories a network is about to run on against what it was trained on, before anything runs.
+
+    - ``dt`` must be the training ``dt`` (:func:`check_compatible`).
+    - The dataset's arena may differ from the training arena (a log imported with ``trajgen import`` has its own),
+      but every ground-truth position (``init_pos``, ``target_pos``) of the first ``max_trajectories`` trajectories
+      of ``split`` must lie in the training free area (its geometry, else its extent), to within
+      ``OUTSIDE_TOLERANCE_M``: the place cells cover that area only, so a position outside it cannot be decoded.
+      With ``allow_outside`` such positions are allowed, with a :class:`slgcm.errors.DataWarning` giving the
+      fraction outside.
+    - Speeds far outside the training speeds recorded in the checkpoint (``config["dataset"]["speeds"]``;
+      :func:`slgcm.data.speeds.speed_warning`) give a :class:`~slgcm.errors.DataWarning`; checkpoints without the
+      record give none.
+
+    One pass over the positions and velocities (no network), so an export or evaluation refused here writes nothing.
+
+    Raises
+    ------
+    ConfigError
+        For another ``dt``, or positions outside the training area without ``allow_outside``: naming both extents.
+    """
+    check_compatible(loaded, manifest)
+    area = training_area(loaded)
+    rectangle = loaded.place.geometry is None
+    lo, hi = area.extent[:, 0] - OUTSIDE_TOLERANCE_M, area.extent[:, 1] + OUTSIDE_TOLERANCE_M
+    n_pos = n_out = 0
+    pmin, pmax = np.full(2, np.inf), np.full(2, -np.inf)
+    lin: list[np.ndarray] = []
+    ang: list[np.ndarray] = []
+    kept = 0
+    fields = ("init_pos", "target_pos", "ego_vel")
+    for block in iter_split(manifest, split, fields=fields, block_rows=2000, max_trajectories=max_trajectories,
+                            velocity_field=velocity_field, verify=verify):
+        xy = np.concatenate([block["init_pos"].reshape(-1, 2), block["target_pos"].reshape(-1, 2)]).astype(np.float64)
+        pmin, pmax = np.minimum(pmin, xy.min(0)), np.maximum(pmax, xy.max(0))
+        n_pos += len(xy)
+        if rectangle:
+            n_out += int(((xy < lo) | (xy > hi)).any(axis=1).sum())
+        else:
+            n_out += int(area.outside(xy, OUTSIDE_TOLERANCE_M).sum())
+        v, w = step_speeds(block["ego_vel"], manifest.dt)
+        if kept < SPEED_SAMPLE_STEPS:
+            lin.append(v)
+            ang.append(w)
+            kept += len(v)
+    if n_pos == 0:
+        raise ConfigError(f"expected trajectories in split {split!r} of {manifest.root}, got none")
+    check = DataCheck(n_positions=n_pos, n_outside=n_out, position_range=np.stack([pmin, pmax], axis=1),
+                      speed_warning=speed_warning((loaded.config.get("dataset") or {}).get("speeds"),
+                                                  np.concatenate(lin), np.concatenate(ang)))
+    where = (f"the network's training arena {_span(area.extent)} ({_describe(area)})")
+    if n_out and not allow_outside:
+        raise ConfigError(
+            f"expected positions inside {where}, got {n_out:,} of {n_pos:,} positions ({100 * check.outside_fraction:.2f} %) "
+            f"of split {split!r} outside it, the data spanning {_span(check.position_range)} in {manifest.root}; "
+            "the place cells cover the training arena only, so positions outside it cannot be decoded: pass "
+            "--allow-outside (allow_outside=True) to run anyway")
+    if n_out:
+        warnings.warn(f"{100 * check.outside_fraction:.2f} % of the positions ({n_out:,} of {n_pos:,}, spanning "
+                      f"{_span(check.position_range)}) lie outside {where}; decoded positions there are meaningless",
+                      DataWarning, stacklevel=2)
+    if check.speed_warning:
+        warnings.warn(check.speed_warning, DataWarning, stacklevel=2)
+    return check
 
 
 def _describe(g: Geometry) -> str:
     shape = g.shape or "polygon"
     holes = f", {len(g.holes)} hole{'s' * (len(g.holes) != 1)}" if g.holes else ""
-    return f"{shape} of {len(g.boundary)} vertices in {np.round(g.extent, 3).tolist()} m{holes}"
+    return f"{shape} of {len(g.boundary)} vertices{holes}"
 
 
 def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | Path, split: str = "eval",
                        batch_size: int = 500, max_trajectories: int | None = None,
                        target_null: str | Path | None = None, null_seed: int = 0, verify: bool = True,
                        lstm_cell: bool = False, window_steps: int | None = None,
-                       untrained_network: bool = False) -> Path:
+                       untrained_network: bool = False, allow_outside: bool = False) -> Path:
     """Write the activations of a trained network over one split of a dataset.
 
     Parameters
@@ -267,6 +371,10 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
     untrained_network : bool
         Export the network before training instead (:func:`untrained`): the untrained-network null for an export
         setting the step-0 snapshot of ``slgcm-train`` does not cover (``--window-steps``).
+    allow_outside : bool
+        Run also where positions lie outside the network's training arena (a log from elsewhere), with a
+        :class:`slgcm.errors.DataWarning` giving the fraction outside; without it they are a ``ConfigError``
+        naming both extents (:func:`check_data`). The file's ``outside_fraction`` records the fraction.
 
     Returns
     -------
@@ -289,16 +397,21 @@ def export_activations(ckpt: str | Path | Loaded, data: str | Path, out: str | P
         n, T_out = n * (manifest.T // K), K
     if batch_size < 1:
         raise ConfigError(f"expected batch_size >= 1, got {batch_size}")
-    velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")
-    meta = export_meta(loaded.place, loaded.hd, manifest.extent, loaded.config, loaded.seed, loaded.global_step,
-                       manifest.dt, split, manifest.geometry)
-    if K is not None:
-        meta["window_steps"] = np.int64(K)
     if target_null is not None:
         if Path(target_null).resolve() == Path(out).resolve():
             raise ConfigError(f"expected a target-null file other than the export itself, got {target_null}")
         if not 0 <= int(null_seed) < 2**63:
             raise ConfigError(f"expected a null seed (--null-seed) in [0, 2^63), got {null_seed}")
+    velocity_field = loaded.config.get("data", {}).get("velocity_field", "ego_vel")
+    checked = check_data(loaded, manifest, split, max_trajectories=n_source, velocity_field=velocity_field,
+                         verify=verify, allow_outside=allow_outside)
+    meta = export_meta(loaded.place, loaded.hd, manifest.extent, loaded.config, loaded.seed, loaded.global_step,
+                       manifest.dt, split, manifest.geometry)
+    meta["outside_fraction"] = np.float64(checked.outside_fraction)
+    if isinstance(manifest.raw.get("source"), dict):
+        meta["source"] = json.dumps(manifest.raw["source"], sort_keys=True, default=str)
+    if K is not None:
+        meta["window_steps"] = np.int64(K)
     shapes = export_shapes(loaded.net, T_out, lstm_cell=lstm_cell)
     with contextlib.ExitStack() as stack:
         writer = stack.enter_context(open_writer(out, n, shapes, meta))

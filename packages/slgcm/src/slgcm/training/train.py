@@ -141,6 +141,7 @@ def train(cfg: DictConfig) -> float | None:
     from hydra.utils import instantiate
 
     from slgcm.data.inputs import input_size
+    from slgcm.data.speeds import speed_profile
     from slgcm.training.build import build_module
     from slgcm.training.callbacks import SyncLoggingStep
     from slgcm.training.checkpointing import AtomicCheckpointIO, StopOnSigterm
@@ -168,7 +169,9 @@ def train(cfg: DictConfig) -> float | None:
     m = datamodule.manifest
     # Provenance of the data, so that export and eval know the trained sequence length and arena.
     run_config["dataset"] = {"root": str(m.root), "name": m.raw.get("name"), "T": m.T, "dt": m.dt,
-                             "dataset_version": m.raw.get("dataset_version"), "extent": m.extent.tolist()}
+                             "dataset_version": m.raw.get("dataset_version"), "extent": m.extent.tolist(),
+                             # the training speeds (a sample), so that export and eval can tell data far outside them
+                             "speeds": speed_profile(m, datamodule.train_split, datamodule.velocity_field)}
     # the network's input size follows data.velocity_input (training/build.py); the stored config says what was built
     run_config["model"]["net"]["input_size"] = input_size(datamodule.velocity_input)
     geometry = m.geometry.to_json() if m.geometry is not None else None
