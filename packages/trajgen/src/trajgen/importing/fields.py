@@ -54,7 +54,7 @@ def window_fields(pos: np.ndarray, hd: np.ndarray, dt: float, *, first_id: int =
     """
     n = len(pos)
     lin, ang = step_velocities(pos, hd, dt)
-    out = {
+    out: dict[str, np.ndarray] = {
         "traj_id": np.arange(first_id, first_id + n, dtype=np.int64),
         "init_pos": pos[:, 0].astype(np.float32),
         "init_hd": heading32(hd[:, 0]),

@@ -13,6 +13,8 @@ Messages read, with the time of each from its header stamp:
 from __future__ import annotations
 
 from pathlib import Path
+from struct import error as StructError
+from struct import unpack_from
 from typing import Any
 
 import numpy as np
@@ -24,6 +26,8 @@ ODOMETRY = "nav_msgs/msg/Odometry"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 TF = "tf2_msgs/msg/TFMessage"
 SUPPORTED = (ODOMETRY, POSE_STAMPED, TF)
+#: tf2_msgs is not in rosbags' bundled stores; ROS 2 bags without embedded definitions need it registered
+TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
 INSTALL = "reading ROS bags needs the rosbags package: pip install 'trajgen[ros]' (or pip install rosbags)"
 
 
@@ -42,6 +46,32 @@ def bag_paths(path: Path) -> list[Path]:
     if path.is_file() and path.suffix in (".db3", ".mcap") and (path.parent / "metadata.yaml").is_file():
         return [path.parent]
     return [path]
+
+
+def _fast_pose(raw: bytes | memoryview, *, ros2: bool, odom: bool) -> tuple[float, tuple, tuple | None]:
+    """Stamp (s), (x, y, z, qx, qy, qz, qw) and the twist (vx, vy, vz, wx, wy, wz) or None of a serialized
+    Odometry (``odom``) or PoseStamped message, read at their fixed offsets (about 10× rosbags' deserializer).
+
+    ROS 2 (CDR): a 4-byte encapsulation header, then fields aligned to their size from there, strings with a
+    length and a final NUL. ROS 1: packed, the header with ``seq`` first, strings with a length and no NUL.
+    """
+    if ros2:
+        e = "<" if raw[1] == 1 else ">"
+        sec, nsec = unpack_from(e + "iI", raw, 4)
+        o = 16 + unpack_from(e + "I", raw, 12)[0]
+        if odom:
+            o = 4 + ((o - 1) & ~3)  # align the length of child_frame_id to 4 (relative to byte 4)
+            o += 4 + unpack_from(e + "I", raw, o)[0]
+        o = 4 + ((o + 3) & ~7)  # align the doubles to 8 (relative to byte 4)
+    else:
+        e = "<"
+        sec, nsec = unpack_from("<II", raw, 4)
+        o = 16 + unpack_from("<I", raw, 12)[0]
+        if odom:
+            o += 4 + unpack_from("<I", raw, o)[0]
+    pose = unpack_from(e + "7d", raw, o)
+    twist = unpack_from(e + "6d", raw, o + 56 + 288) if odom else None
+    return sec + 1e-9 * nsec, pose, twist
 
 
 def _topics_line(reader: Any) -> str:
@@ -73,10 +103,12 @@ def read_bag(path: Path, *, topic: str, odom_topic: str = "", tf: str = "",
         supported, or it has no message (for tf: no PARENT → CHILD transform).
     """
     any_reader = _anyreader()
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    store.register(get_types_from_msg(TF_MSG, TF))
     try:
-        reader = any_reader(bag_paths(path), default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        reader = any_reader(bag_paths(path), default_typestore=store)
         reader.open()
     except FileNotFoundError:
         raise SourceError(f"cannot read {path} (no such file or folder); check the path") from None
@@ -117,25 +149,27 @@ def _read_topic(reader: Any, path: Path, topic: str, tf: str, plane: str, facts:
     t, xyz, quat = [], [], []
     twist = 0
     n = 0
+    ros2 = bool(reader.is2)
     for conn, _, raw in reader.messages(connections=conns):
         n += 1
-        msg = reader.deserialize(raw, conn.msgtype)
-        if msgtype == TF:
-            for tr in msg.transforms:
-                if tr.header.frame_id.lstrip("/") == parent.lstrip("/") and tr.child_frame_id.lstrip("/") == child.lstrip("/"):
-                    t.append(_stamp(tr.header))
-                    v, r = tr.transform.translation, tr.transform.rotation
-                    xyz.append((v.x, v.y, v.z))
-                    quat.append((r.x, r.y, r.z, r.w))
+        if msgtype != TF:
+            try:
+                stamp, pose, tw = _fast_pose(raw, ros2=ros2, odom=msgtype == ODOMETRY)
+            except StructError:
+                raise SourceError(f"{path.name}: message {n} of {topic} is truncated or not a {msgtype}") from None
+            t.append(stamp)
+            xyz.append(pose[:3])
+            quat.append(pose[3:])
+            if tw is not None:
+                twist += bool(tw[0] or tw[1] or tw[5])
             continue
-        pose = msg.pose.pose if msgtype == ODOMETRY else msg.pose
-        t.append(_stamp(msg.header))
-        xyz.append((pose.position.x, pose.position.y, pose.position.z))
-        o = pose.orientation
-        quat.append((o.x, o.y, o.z, o.w))
-        if msgtype == ODOMETRY:
-            lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-            twist += bool(lin.x or lin.y or ang.z)
+        msg = reader.deserialize(raw, conn.msgtype)
+        for tr in msg.transforms:
+            if tr.header.frame_id.lstrip("/") == parent.lstrip("/") and tr.child_frame_id.lstrip("/") == child.lstrip("/"):
+                t.append(_stamp(tr.header))
+                v, r = tr.transform.translation, tr.transform.rotation
+                xyz.append((v.x, v.y, v.z))
+                quat.append((r.x, r.y, r.z, r.w))
     facts[f"{key}_messages"] = n
     facts[f"{key}_type"] = msgtype
     if msgtype == ODOMETRY:

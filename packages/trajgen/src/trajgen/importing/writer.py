@@ -199,7 +199,7 @@ def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: Arena
                     windows.pos[sl], windows.hd[sl], opts.dt_s, first_id=s.first,
                     odom_pos=None if windows.odom_pos is None else windows.odom_pos[sl],
                     odom_hd=None if windows.odom_hd is None else windows.odom_hd[sl])
-                meta = {"schema_version": version, "split": s.split, "shard_index": s.global_index, "seed": "import"}
+                meta: dict[str, str | int] = {"schema_version": version, "split": s.split, "shard_index": s.global_index, "seed": "import"}
                 digest, size = write_shard(out / s.path, arrays, opts.format, meta)
                 r = _receipt(s, digest, size, chash)
                 write_json(out / RECEIPTS / (Path(s.path).name + ".json"), r)
