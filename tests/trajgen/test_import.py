@@ -95,6 +95,26 @@ def test_card_validate_info(circle_ds, circle_log, capsys):
     assert rc == 0 and "import from tum circle.tum" in out and "absent       action, cmd_ang" in out
     rc, out, _ = cli(capsys, "validate", circle_ds)
     assert rc == 0 and out.startswith("OK 2 shards verified")
+    (circle_ds / "README.md").unlink()
+    rc, out, _ = cli(capsys, "card", circle_ds)
+    assert rc == 0 and (circle_ds / "README.md").read_text() == text
+    rc, _, err = cli(capsys, "manifest", circle_ds)
+    assert rc == 2 and "made by `trajgen import`; rerun that same command" in err
+    rc, _, err = cli(capsys, "generate", "--out", circle_ds, "--backend", "kinematic", "-q")
+    assert rc == 2 and "already holds another dataset" in err
+
+
+def test_picture_shows_train_and_eval(circle_ds):
+    import zlib
+
+    png = (circle_ds / "arena.png").read_bytes()
+    i = png.index(b"IDAT")
+    (n,) = np.frombuffer(png[i - 4 : i], dtype=">u4")
+    raw = np.frombuffer(zlib.decompress(png[i + 4 : i + 4 + int(n)]), dtype=np.uint8).reshape(480, 1 + 480 * 3)
+    img = raw[:, 1:].reshape(480, 480, 3)
+    blue = np.all(img == (31, 119, 180), axis=-1).sum()
+    red = np.all(img == (214, 39, 40), axis=-1).sum()
+    assert blue > 100 and red > 50  # both splits are drawn along the circle
 
 
 def test_gap_splits_the_log(tmp_path, capsys):

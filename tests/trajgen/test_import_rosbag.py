@@ -146,16 +146,18 @@ def check_circle(a):
     np.testing.assert_allclose(a["lin_vel"], 2 * R * np.sin(W * 0.2 / 2) / 0.2, atol=1e-4)
 
 
-@pytest.mark.parametrize("which", ["ros1", "ros2", "mcap"])
+@pytest.mark.parametrize("which", ["ros1", "ros2", "mcap", "mcap_file"])
 def test_ground_truth_and_odometry(bags, which, tmp_path, capsys):
     out = tmp_path / "ds"
-    rc, _, err = cli(capsys, "import", bags[which], "--kind", "rosbag", "--topic", "/ground_truth", "--odom-topic",
+    src = bags[which] if which != "mcap_file" else next(bags["mcap"].glob("*.mcap"))  # the file in its bag folder
+    rc, _, err = cli(capsys, "import", src, "--kind", "rosbag", "--topic", "/ground_truth", "--odom-topic",
                      "/odom", "--out", out, "--steps", 20, "--block", 40, "-q")
     assert rc == 0, err
     m, data = shards(out)
     src = m["source"]
     assert src["topic"] == "/ground_truth" and src["odom_topic"] == "/odom" and src["topic_type"] == "nav_msgs/msg/Odometry"
     assert src["topic_twist"] is (which != "ros2") and src["odom_twist"] is (which != "ros2")
+    assert src["file"] == ("run_mcap" if which == "mcap" else src["file"])
     assert src["n_poses"] == 1500 and src["odom_n_poses"] == 1200 and src["t_start_s"] == EPOCH
     assert {"odom_pos", "odom_hd", "odom_lin_vel", "odom_ang_vel", "odom_ego_vel"} <= set(m["fields"])
     assert m["absent_fields"] == ["action", "cmd_ang"] and "rosbags" in m["versions"]

@@ -15,7 +15,7 @@ import typer
 from typer.exceptions import TyperException
 
 from trajgen.config import GenerationConfig, from_dict, replace_path
-from trajgen.errors import ConfigError, Interrupted, TrajgenError
+from trajgen.errors import ConfigError, DatasetError, Interrupted, TrajgenError
 
 if TYPE_CHECKING:  # rich is imported when a progress bar is shown, not for --help
     from rich.console import Console
@@ -429,6 +429,9 @@ def manifest(dataset: Annotated[Path, typer.Argument(help="Dataset folder whose 
     from trajgen.dataset.lock import folder_lock, meta_lock
     from trajgen.dataset.manifest import finalize
 
+    if (dataset / "_shards" / "import.json").is_file():
+        raise DatasetError(f"{dataset} was made by `trajgen import`; rerun that same command to finish or rebuild its "
+                           "manifest (verified shards are kept)")
     load_config(dataset)  # refuses a path that is not a dataset folder before a lock file is made in it
     with folder_lock(dataset), meta_lock(dataset):
         finalize(dataset, load_config(dataset))
@@ -543,7 +546,13 @@ def card(dataset: Annotated[Path, typer.Argument(help="Dataset folder.")]) -> No
 
     load_manifest(dataset)  # refuses a path that is not a dataset folder before locking it
     with folder_lock(dataset), meta_lock(dataset):
-        print(write_card(dataset, load_manifest(dataset)))
+        m = load_manifest(dataset)
+        if m["backend"] == "import":
+            from trajgen.importing.card import rewrite_import_card
+
+            print(rewrite_import_card(dataset, m))
+        else:
+            print(write_card(dataset, m))
 
 
 @app.command("config", epilog="Exit status: 0 ok.")

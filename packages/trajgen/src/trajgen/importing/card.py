@@ -51,7 +51,7 @@ Windows of a recorded path, imported from the {what} **`{src['file']}`** (sha256
 **{src['licence']}**. Schema version {m['schema_version']}; every field, unit and convention is in
 `datasets/FORMAT.md` of the trajgen repository.
 
-![The arena from above with the resampled path](arena.png)
+![The arena from above with the resampled path (grey), its train blocks (blue) and eval blocks (red)](arena.png)
 
 The arena is {arena_text(m)}: x in [{m['arena']['xmin']:g}, {m['arena']['xmax']:g}] m, y in
 [{m['arena']['ymin']:g}, {m['arena']['ymax']:g}] m (`geometry` in `manifest.json`). Positions are as recorded, in
@@ -95,11 +95,39 @@ Check them with `trajgen validate DIR`; the same command on the same file rebuil
     return "\n".join(front) + "\n" + body
 
 
-def write_import_card(out: Path, manifest: dict, arena: ArenaConfig, paths: list[np.ndarray]) -> Path:
-    """Write ``out/README.md`` and ``out/arena.png`` (the arena with ``paths``, each (m, 2) m); return the card."""
+#: The picture's colours: the resampled path, then the train and the eval blocks over it.
+PATH_GREY, TRAIN_BLUE, EVAL_RED = (170, 170, 170), (31, 119, 180), (214, 39, 40)
+
+
+def write_import_card(out: Path, manifest: dict, arena: ArenaConfig, paths: list[np.ndarray],
+                      splits: list[str] | None = None) -> Path:
+    """Write ``out/README.md`` and ``out/arena.png``; return the card's path.
+
+    The picture shows the arena with ``paths``, each (m, 2) m, in grey where ``splits[i]`` is ``"path"``, blue for
+    ``"train"`` and red for ``"eval"`` (all blue without ``splits``).
+    """
     from trajgen.plots import png_bytes, trajectories_image
 
+    colour = {"path": PATH_GREY, "train": TRAIN_BLUE, "eval": EVAL_RED}
     card = Path(out) / "README.md"
     write_text(card, import_card_text(manifest))
-    write_bytes(Path(out) / "arena.png", png_bytes(trajectories_image(arena, paths)))
+    colours = [colour[s] for s in splits] if splits is not None else [TRAIN_BLUE] * len(paths)
+    write_bytes(Path(out) / "arena.png", png_bytes(trajectories_image(arena, paths, colours=colours)))
     return card
+
+
+def rewrite_import_card(out: Path, manifest: dict, *, max_windows: int = 2000) -> Path:
+    """``trajgen card`` for an imported dataset: the card again, its picture from the shards' windows (the first
+    ``max_windows``; the import itself draws the whole resampled path)."""
+    from trajgen.config import from_dict
+    from trajgen.dataset.shards import read_shard
+
+    arena = from_dict(ArenaConfig, manifest["config"]["env"]["arena"], path="arena")
+    paths: list[np.ndarray] = []
+    for s in manifest["shards"]:
+        if len(paths) >= max_windows:
+            break
+        a = read_shard(Path(out) / s["path"], ["init_pos", "target_pos"])
+        paths += [np.concatenate([a["init_pos"][i][None], a["target_pos"][i]]) for i in range(len(a["init_pos"]))]
+    splits = [s["split"] for s in manifest["shards"] for _ in range(s["n_trajectories"])]
+    return write_import_card(out, manifest, arena, paths[:max_windows], splits[: len(paths[:max_windows])])

@@ -130,4 +130,6 @@ def import_log(source: Path, out: Path, opts: ImportOptions, *,
         "versions": versions,
     }
     windows = Windows(pos, hd, opos, ohd, n_train)
-    return write_dataset(out, opts, windows, arena, block, paths=[s.pos for s in stretches], on_progress=on_progress)
+    paths = [s.pos for s in stretches] + [stretches[b.stretch].pos[b.start : b.stop] for b in blocks]
+    kinds = ["path"] * len(stretches) + splits
+    return write_dataset(out, opts, windows, arena, block, paths=paths, path_splits=kinds, on_progress=on_progress)

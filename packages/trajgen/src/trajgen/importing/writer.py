@@ -157,11 +157,12 @@ def coverage(arena: ArenaConfig, positions: np.ndarray, bins: int = 16) -> dict:
 
 
 def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: ArenaConfig, source: dict,
-                  *, paths: list[np.ndarray], on_progress: Callable[[int, int], None] | None = None) -> dict:
+                  *, paths: list[np.ndarray], path_splits: list[str] | None = None, on_progress: Callable[[int, int], None] | None = None) -> dict:
     """Write (or resume) the dataset of ``windows`` in ``out``; return ``{"made", "kept", "manifest"}``.
 
-    ``source`` is the manifest's ``source`` block (its ``sha256`` is part of the rerun check); ``paths`` are the
-    resampled stretches (m, 2) m drawn on the card's picture.
+    ``source`` is the manifest's ``source`` block (its ``sha256`` is part of the rerun check); ``paths`` (m, 2) m
+    are drawn on the card's picture, coloured by ``path_splits`` (see
+    :func:`~trajgen.importing.card.write_import_card`).
     """
     out = Path(out)
     n = len(windows.pos)
@@ -221,7 +222,7 @@ def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: Arena
                 if not (out / "README.md").is_file() or not (out / "arena.png").is_file():
                     from trajgen.importing.card import write_import_card
 
-                    write_import_card(out, current, arena, paths)
+                    write_import_card(out, current, arena, paths, path_splits)
                 return {"made": made, "kept": kept, "manifest": current}
             (x0, x1), (y0, y1) = arena.extent
             targets = windows.pos[:, 1:].reshape(-1, 2)
@@ -249,6 +250,6 @@ def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: Arena
             }
             from trajgen.importing.card import write_import_card
 
-            write_import_card(out, manifest, arena, paths)
+            write_import_card(out, manifest, arena, paths, path_splits)
             write_json(out / "manifest.json", manifest)
     return {"made": made, "kept": kept, "manifest": manifest}
