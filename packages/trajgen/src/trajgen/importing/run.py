@@ -57,7 +57,8 @@ def prepare(source: Path, opts: ImportOptions) -> tuple[list[Stretch], dict[str,
     stretches = resample(log, opts.dt_s, gap, min_speed=opts.min_speed_mps, odom=odom)
     facts.update({"gap_s": gap, "n_poses": len(log.t), "duration_s": float(log.t[-1] - log.t[0]),
                   "t_start_s": float(log.t[0]), "heading": "log" if log.hd is not None else "tangent",
-                  "n_stretches": len(stretches), "n_resampled": int(sum(len(s.t) for s in stretches))})
+                  "n_stretches": len(stretches), "n_resampled": int(sum(len(s.t) for s in stretches)),
+                  "repeated_stamps_dropped": int(log.extra.get("repeated_stamps_dropped", 0))})
     if odom is not None:
         facts["odom_n_poses"] = len(odom.t)
     return stretches, facts, log
