@@ -77,15 +77,13 @@ def top_down_image(config: EnvConfig, position: np.ndarray | Sequence[float], he
     return canvas.img
 
 
-def trajectories_image(arena: ArenaConfig, paths: Sequence[np.ndarray], *, size: int = 480,
-                       colours: Sequence[tuple[int, int, int]] | None = None) -> np.ndarray:
-    """The arena from above with ``paths``, each (T, 2) m, drawn in turn in a few colours (or ``colours[i]`` for
-    path i): (size, size, 3) uint8."""
+def trajectories_image(arena: ArenaConfig, paths: Sequence[np.ndarray], *, size: int = 480) -> np.ndarray:
+    """The arena from above with ``paths``, each (T, 2) m, drawn in turn in a few colours: (size, size, 3) uint8."""
     canvas = Canvas(arena, size)
-    cycle = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (23, 190, 207)]
+    colours = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (23, 190, 207)]
     for i, p in enumerate(paths):
         p = np.asarray(p, dtype=np.float64)
-        canvas.polyline(p[:, 0] + 1j * p[:, 1], colours[i] if colours is not None else cycle[i % len(cycle)])
+        canvas.polyline(p[:, 0] + 1j * p[:, 1], colours[i % len(colours)])
     return canvas.img
 
 

@@ -95,6 +95,28 @@ Check them with `trajgen validate DIR`; the same command on the same file rebuil
     return "\n".join(front) + "\n" + body
 
 
+def path_image(arena: ArenaConfig, paths: list[np.ndarray], colours: list[tuple[int, int, int]],
+               *, size: int = 480) -> np.ndarray:
+    """The arena from above with ``paths`` (each (m, 2) m) in ``colours``: (size, size, 3) uint8.
+
+    Each path is filled in with points at most half a pixel apart (vectorised) and painted at once, so that a
+    path of a million poses draws as fast as a short one, and as exactly.
+    """
+    from trajgen.plots import Canvas
+
+    canvas = Canvas(arena, size)
+    px = 0.5 / canvas.scale  # half a pixel (m)
+    for p, colour in zip(paths, colours, strict=True):
+        z = np.asarray(p[:, 0] + 1j * p[:, 1])
+        if len(z) > 1:
+            k = np.maximum(1, np.ceil(np.abs(np.diff(z)) / px).astype(np.int64))
+            seg = np.repeat(np.arange(len(z) - 1), k)
+            frac = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+            z = np.concatenate([z[seg] + (z[seg + 1] - z[seg]) * frac, z[-1:]])
+        canvas.dots(z, colour)
+    return canvas.img
+
+
 #: The picture's colours: the resampled path, then the train and the eval blocks over it.
 PATH_GREY, TRAIN_BLUE, EVAL_RED = (170, 170, 170), (31, 119, 180), (214, 39, 40)
 
@@ -106,13 +128,13 @@ def write_import_card(out: Path, manifest: dict, arena: ArenaConfig, paths: list
     The picture shows the arena with ``paths``, each (m, 2) m, in grey where ``splits[i]`` is ``"path"``, blue for
     ``"train"`` and red for ``"eval"`` (all blue without ``splits``).
     """
-    from trajgen.plots import png_bytes, trajectories_image
+    from trajgen.plots import png_bytes
 
     colour = {"path": PATH_GREY, "train": TRAIN_BLUE, "eval": EVAL_RED}
     card = Path(out) / "README.md"
     write_text(card, import_card_text(manifest))
     colours = [colour[s] for s in splits] if splits is not None else [TRAIN_BLUE] * len(paths)
-    write_bytes(Path(out) / "arena.png", png_bytes(trajectories_image(arena, paths, colours=colours)))
+    write_bytes(Path(out) / "arena.png", png_bytes(path_image(arena, paths, colours)))
     return card
 
 

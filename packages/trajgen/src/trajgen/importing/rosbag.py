@@ -12,9 +12,8 @@ Messages read, with the time of each from its header stamp:
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
-from struct import error as StructError
-from struct import unpack_from
 from typing import Any
 
 import numpy as np
@@ -39,6 +38,16 @@ def _anyreader() -> Any:
     return AnyReader
 
 
+@functools.lru_cache(maxsize=1)
+def _default_store() -> Any:
+    """The types of ROS 2 Humble and tf2_msgs, for bags that carry no message definitions (built once)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    store.register(get_types_from_msg(TF_MSG, TF))
+    return store
+
+
 def bag_paths(path: Path) -> list[Path]:
     """What AnyReader opens: the ``.bag`` file, or the ROS 2 bag folder (a ``.db3``/``.mcap`` file's folder
     when it holds ``metadata.yaml``, else the file itself)."""
@@ -48,29 +57,51 @@ def bag_paths(path: Path) -> list[Path]:
     return [path]
 
 
-def _fast_pose(raw: bytes | memoryview, *, ros2: bool, odom: bool) -> tuple[float, tuple, tuple | None]:
-    """Stamp (s), (x, y, z, qx, qy, qz, qw) and the twist (vx, vy, vz, wx, wy, wz) or None of a serialized
-    Odometry (``odom``) or PoseStamped message, read at their fixed offsets (about 10× rosbags' deserializer).
+#: Messages decoded together by :func:`decode_poses` (bounds the temporary index arrays to about 25 MB).
+CHUNK = 50_000
 
-    ROS 2 (CDR): a 4-byte encapsulation header, then fields aligned to their size from there, strings with a
-    length and a final NUL. ROS 1: packed, the header with ``seq`` first, strings with a length and no NUL.
+
+def _gather(buf: np.ndarray, at: np.ndarray, n_bytes: int, dtype: str) -> np.ndarray:
+    """The values of ``dtype`` in the ``n_bytes`` bytes of ``buf`` from each offset ``at`` (k,): (k, n_bytes/size)."""
+    return np.ascontiguousarray(buf[at[:, None] + np.arange(n_bytes)]).view(dtype)
+
+
+def decode_poses(raws: list[bytes | memoryview], *, ros2: bool, odom: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Stamps (k,) s, poses (k, 7) = (x, y, z, qx, qy, qz, qw) and twists (k, 6) (Odometry only, else None) of
+    serialized Odometry (``odom``) or PoseStamped messages, read at their field offsets, all at once (numpy).
+
+    ROS 2 (CDR): a 4-byte encapsulation header (little-endian only here), then fields aligned to their size from
+    byte 4, strings as a uint32 length (with the final NUL) and the bytes. ROS 1: packed, the header with ``seq``
+    first, strings as a length and the bytes. About 10× faster than rosbags' deserializer.
+
+    Raises
+    ------
+    ValueError
+        A message shorter than its fields, or a big-endian CDR message.
     """
+    lens = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
+    starts = np.concatenate([[0], np.cumsum(lens)[:-1]])
+    buf = np.frombuffer(b"".join(raws), dtype=np.uint8)
+    if (lens < 16).any():
+        raise ValueError("message shorter than its header")
+    if ros2 and (buf[starts + 1] != 1).any():
+        raise ValueError("big-endian CDR")
+    sec = _gather(buf, starts + 4, 4, "<i4" if ros2 else "<u4")[:, 0].astype(np.float64)
+    nsec = _gather(buf, starts + 8, 4, "<u4")[:, 0].astype(np.float64)
+    rel = 16 + _gather(buf, starts + 12, 4, "<u4")[:, 0].astype(np.int64)
+    if odom:
+        if ros2:
+            rel = 4 + ((rel - 1) & ~3)
+        if (rel + 4 > lens).any():
+            raise ValueError("message shorter than its child_frame_id")
+        rel = rel + 4 + _gather(buf, starts + rel, 4, "<u4")[:, 0].astype(np.int64)
     if ros2:
-        e = "<" if raw[1] == 1 else ">"
-        sec, nsec = unpack_from(e + "iI", raw, 4)
-        o = 16 + unpack_from(e + "I", raw, 12)[0]
-        if odom:
-            o = 4 + ((o - 1) & ~3)  # align the length of child_frame_id to 4 (relative to byte 4)
-            o += 4 + unpack_from(e + "I", raw, o)[0]
-        o = 4 + ((o + 3) & ~7)  # align the doubles to 8 (relative to byte 4)
-    else:
-        e = "<"
-        sec, nsec = unpack_from("<II", raw, 4)
-        o = 16 + unpack_from("<I", raw, 12)[0]
-        if odom:
-            o += 4 + unpack_from("<I", raw, o)[0]
-    pose = unpack_from(e + "7d", raw, o)
-    twist = unpack_from(e + "6d", raw, o + 56 + 288) if odom else None
+        rel = 4 + ((rel + 3) & ~7)
+    end = rel + (56 + 288 + 48 if odom else 56)
+    if (end > lens).any():
+        raise ValueError("message shorter than its pose")
+    pose = _gather(buf, starts + rel, 56, "<f8")
+    twist = _gather(buf, starts + rel + 344, 48, "<f8") if odom else None
     return sec + 1e-9 * nsec, pose, twist
 
 
@@ -103,10 +134,8 @@ def read_bag(path: Path, *, topic: str, odom_topic: str = "", tf: str = "",
         supported, or it has no message (for tf: no PARENT → CHILD transform).
     """
     any_reader = _anyreader()
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = _default_store()
 
-    store = get_typestore(Stores.ROS2_HUMBLE)
-    store.register(get_types_from_msg(TF_MSG, TF))
     try:
         reader = any_reader(bag_paths(path), default_typestore=store)
         reader.open()
@@ -146,22 +175,26 @@ def _read_topic(reader: Any, path: Path, topic: str, tf: str, plane: str, facts:
     if msgtype == TF and not tf:
         raise SourceError(f"{path.name}: topic {topic} is a TFMessage; expected --tf PARENT:CHILD to say which transform")
     parent, _, child = tf.partition(":")
-    t, xyz, quat = [], [], []
-    twist = 0
+    t: list[float] = []
+    xyz: list[tuple[float, float, float]] = []
+    quat: list[tuple[float, float, float, float]] = []
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
+    raws: list[bytes | memoryview] = []
     n = 0
-    ros2 = bool(reader.is2)
+
+    def decode() -> None:
+        try:
+            parts.append(decode_poses(raws, ros2=bool(reader.is2), odom=msgtype == ODOMETRY))
+        except ValueError as exc:
+            raise SourceError(f"{path.name}: a message of {topic} is not a {msgtype} ({exc})") from None
+        raws.clear()
+
     for conn, _, raw in reader.messages(connections=conns):
         n += 1
         if msgtype != TF:
-            try:
-                stamp, pose, tw = _fast_pose(raw, ros2=ros2, odom=msgtype == ODOMETRY)
-            except StructError:
-                raise SourceError(f"{path.name}: message {n} of {topic} is truncated or not a {msgtype}") from None
-            t.append(stamp)
-            xyz.append(pose[:3])
-            quat.append(pose[3:])
-            if tw is not None:
-                twist += bool(tw[0] or tw[1] or tw[5])
+            raws.append(raw)
+            if len(raws) == CHUNK:
+                decode()
             continue
         msg = reader.deserialize(raw, conn.msgtype)
         for tr in msg.transforms:
@@ -170,14 +203,24 @@ def _read_topic(reader: Any, path: Path, topic: str, tf: str, plane: str, facts:
                 v, r = tr.transform.translation, tr.transform.rotation
                 xyz.append((v.x, v.y, v.z))
                 quat.append((r.x, r.y, r.z, r.w))
+    if raws:
+        decode()
+    if parts:
+        stamps = np.concatenate([p[0] for p in parts])
+        poses = np.concatenate([p[1] for p in parts])
+        twists = [p[2] for p in parts if p[2] is not None]
+        twist = int(np.any([(tw[:, [0, 1, 5]] != 0).any() for tw in twists])) if twists else 0
+    else:
+        stamps = np.asarray(t, dtype=np.float64)
+        poses = np.concatenate([np.asarray(xyz, dtype=np.float64).reshape(-1, 3),
+                                np.asarray(quat, dtype=np.float64).reshape(-1, 4)], axis=1)
+        twist = 0
     facts[f"{key}_messages"] = n
     facts[f"{key}_type"] = msgtype
     if msgtype == ODOMETRY:
         facts[f"{key}_twist"] = twist > 0
-    if not t:
+    if not len(stamps):
         what = f"no transform {parent} -> {child}" if msgtype == TF else "no message"
         raise SourceError(f"{path.name}: topic {topic} ({flag}) has {what}; expected at least 2 poses")
-    order_t = np.asarray(t, dtype=np.float64)
-    q = np.asarray(quat, dtype=np.float64)
-    return PoseLog(order_t, project(np.asarray(xyz, dtype=np.float64), plane), yaw_of_quaternion(q, plane),
+    return PoseLog(stamps, project(poses[:, :3], plane), yaw_of_quaternion(poses[:, 3:], plane),
                    f"{path.name} {topic}" + (f" ({tf})" if tf else ""))
