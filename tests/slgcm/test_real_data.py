@@ -238,3 +238,22 @@ def test_speed_warning_rules():
     msg = speed_warning(rec, v / 3, w)
     assert "the median |lin_vel|" in msg and "0.33× the training median" in msg and "exceed" not in msg
     assert "the median |ang_vel|" in speed_warning(rec, v, 2.5 * w)
+
+
+def test_difference_of_softmaxes_code_far_outside_is_the_nearest_cell():
+    """KITTI with --allow-outside put positions 300 m from a 6.4 m arena: centre and surround then both pick the
+    nearest cell, their difference vanished and the code was 0/0 (NaN activations). It is now the centre's
+    softmax there, and unchanged, bit for bit, inside the arena."""
+    from slgcm.model.cells import PlaceCells
+
+    place = PlaceCells(512, 0.3, [[-3.2, 3.2], [-3.2, 3.2]], seed=0, targets="dos", sigma_ref_side_m=6.4)
+    far = torch.tensor([[288.9, 124.7], [-40.0, 3.0], [0.0, -500.0]])
+    code = place.code(far)
+    assert torch.isfinite(code).all() and torch.allclose(code.sum(-1), torch.ones(3))
+    # the KITTI position: the nearest cell alone (farther ones are floored at e^-60 of it)
+    nearest = torch.cdist(far[:1], place.centres.float()).argmin()
+    assert code[0].argmax() == nearest and code[0, nearest] > 1 - 1e-6
+    inside = torch.rand(1000, 2) * 6.4 - 3.2
+    a = place._log_gauss(inside)
+    raw = place._centre_minus_surround(a)
+    assert torch.equal(place.code(inside), raw / raw.sum(-1, keepdim=True))

@@ -169,7 +169,11 @@ class PlaceCells(nn.Module):
             # −60: at most N · e^−60 ≈ N · 9e-27 of the probability mass moves.
             if self.targets == "dos":
                 raw = self._centre_minus_surround(a)
-                return raw / raw.sum(-1, keepdim=True)
+                mass = raw.sum(-1, keepdim=True)
+                # Far outside the centres (hundreds of σ: a log run with --allow-outside) centre and surround both
+                # put all their mass on the nearest cell and the difference vanishes; the code is then the centre's
+                # softmax, that nearest cell, instead of 0/0. Elsewhere the quotient, bit for bit.
+                return torch.where(mass > 0, raw / mass, torch.softmax(a.clamp_min(-60.0), -1))
             return torch.softmax(a.clamp_min_(-60.0), dim=-1)
 
     def decode(self, probs: torch.Tensor, k: int = 3) -> torch.Tensor:
