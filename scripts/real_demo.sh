@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# docs/real-data.md in one command: real logs imported with `trajgen import`, a network trained elsewhere run on
+# them (slgcm-eval, slgcm-export) and its units scored along the real paths (gridstats report).
+#
+#   scripts/real_demo.sh CKPT TRAIN_DATA [OUT]     # OUT default runs/real
+#
+# CKPT is a checkpoint of slgcm-train (docs/real-data.md used the hex recipe on a 6.4 m square, dt 0.2 s);
+# TRAIN_DATA the dataset it was trained on, whose eval split gives the in-distribution decoding error to compare.
+# Environment: BIN (console scripts, default .venv/bin), WINDOW_STEPS (default 20: hex trains on 20-step windows,
+# so its units are exported and scored on them), SHUFFLES (default 20), LOGS (default data/real),
+# DATA (imported datasets, default data/real-ds).
+set -euo pipefail
+
+CKPT=${1:?usage: scripts/real_demo.sh CKPT TRAIN_DATA [OUT]}
+TRAIN_DATA=${2:?usage: scripts/real_demo.sh CKPT TRAIN_DATA [OUT]}
+OUT=${3:-runs/real}
+BIN=${BIN:-.venv/bin}
+WINDOW_STEPS=${WINDOW_STEPS:-20}
+SHUFFLES=${SHUFFLES:-20}
+LOGS=${LOGS:-data/real}
+DATA=${DATA:-data/real-ds}
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+
+run() { printf '+ %s\n' "$*"; "$@"; }
+mkdir -p "$OUT" "$DATA"
+
+scripts/real_logs.sh "$LOGS"
+
+# 1. import: 100-step trajectories every 20 steps (dt 0.2 s, the network's), blocks of 1,000 steps to train or eval
+[[ -f $DATA/sargolini/manifest.json ]] || run "$BIN/trajgen" import "$LOGS/sargolini.npz" --kind npz \
+  --out "$DATA/sargolini" --dt 0.2 --steps 100 --stride 20 --name sargolini-2006-rat --licence other -q
+[[ -f $DATA/kitti00/manifest.json ]] || run "$BIN/trajgen" import "$LOGS/KITTI_00_gt.txt" --kind kitti \
+  --times "$LOGS/KITTI_00_gt_times.txt" --out "$DATA/kitti00" --dt 0.2 --steps 100 --stride 20 \
+  --name kitti-00-gt --licence cc-by-nc-sa-3.0 -q
+
+# 2. decoding error: the training data's own eval split, then each log (KITTI lies far outside the arena: without
+#    --allow-outside it is refused, which is shown first)
+run "$BIN/slgcm-eval" "$CKPT" --data "$TRAIN_DATA" --out "$OUT/train-eval" --max-trajectories 1000
+run "$BIN/slgcm-eval" "$CKPT" --data "$DATA/sargolini" --out "$OUT/sargolini/eval"
+if "$BIN/slgcm-eval" "$CKPT" --data "$DATA/kitti00" --out "$OUT/kitti00/eval" 2>"$OUT/kitti00-refused.txt"; then
+  echo "expected KITTI 00 to be refused without --allow-outside" >&2; exit 1
+fi
+cat "$OUT/kitti00-refused.txt"
+run "$BIN/slgcm-eval" "$CKPT" --data "$DATA/kitti00" --out "$OUT/kitti00/eval" --allow-outside
+
+# 3. export on the training windows, with both nulls, and score along the real path
+for name in sargolini kitti00; do
+  allow=()
+  [[ $name == kitti00 ]] && allow=(--allow-outside)
+  run "$BIN/slgcm-export" "$CKPT" --data "$DATA/$name" --split eval --window-steps "$WINDOW_STEPS" \
+    --out "$OUT/$name/acts.h5" --target-null "$OUT/$name/target_null.h5" "${allow[@]}"
+  run "$BIN/slgcm-export" "$CKPT" --untrained --data "$DATA/$name" --split eval --window-steps "$WINDOW_STEPS" \
+    --out "$OUT/$name/untrained.h5" "${allow[@]}"
+done
+# the rat's box is [0, 1]^2 m: its ratemaps over the box itself, 20 bins of 5 cm
+run "$BIN/gridstats" report "$OUT/sargolini/acts.h5" --out "$OUT/sargolini/report" --shuffles "$SHUFFLES" \
+  --extent 0,1,0,1 --bins 20 --null "$OUT/sargolini/untrained.h5" --null "$OUT/sargolini/target_null.h5" \
+  --figure "$OUT/sargolini/eval/decoding_error.png"
+run "$BIN/gridstats" report "$OUT/kitti00/acts.h5" --out "$OUT/kitti00/report" --shuffles "$SHUFFLES" \
+  --null "$OUT/kitti00/untrained.h5" --null "$OUT/kitti00/target_null.h5"
+echo "reports: $OUT/sargolini/report/report.html $OUT/kitti00/report/report.html"
