@@ -162,6 +162,48 @@ def test_kitti_plane_xz(tmp_path, capsys):
         assert (arr["lin_vel"] > 0).all() and np.allclose(arr["ang_vel"], W, atol=1e-4)  # forward, turning left
 
 
+def quaternion_of(rot):
+    """(n, 4) (qx, qy, qz, qw) of rotation matrices (n, 3, 3) with a positive trace (Shepperd's first case)."""
+    w = np.sqrt(1 + np.trace(rot, axis1=1, axis2=2)) / 2
+    x = (rot[:, 2, 1] - rot[:, 1, 2]) / (4 * w)
+    y = (rot[:, 0, 2] - rot[:, 2, 0]) / (4 * w)
+    z = (rot[:, 1, 0] - rot[:, 0, 1]) / (4 * w)
+    return np.stack([x, y, z, w], axis=1)
+
+
+def test_tum_plane_xz_agrees_with_kitti(tmp_path, capsys):
+    t = np.arange(0, 40, 0.1)
+    h = np.pi / 2 + 0.3 * np.sin(0.2 * t)  # heading in the (x, z) plane, counter-clockwise seen from -y
+    fwd = np.stack([np.cos(h), np.zeros_like(h), np.sin(h)], axis=1)
+    rot = np.stack([np.cross(np.tile([0.0, 1.0, 0.0], (len(t), 1)), fwd), np.tile([0.0, 1.0, 0.0], (len(t), 1)), fwd], axis=2)
+    xz = np.cumsum(0.05 * fwd[:, [0, 2]], axis=0)  # driving forward along the optical axis
+    xyz = np.stack([xz[:, 0], np.full(len(t), -1.5), xz[:, 1]], axis=1)
+    assert (np.trace(rot, axis1=1, axis2=2) > -0.5).all()  # quaternion_of's formula holds
+    np.savetxt(tmp_path / "cam.tum", np.column_stack([t, xyz, quaternion_of(rot)]), fmt="%.12f")
+    rows = np.concatenate([rot, xyz[:, :, None]], axis=2).reshape(-1, 12)
+    np.savetxt(tmp_path / "cam.txt", rows, fmt="%.12e")
+    np.savetxt(tmp_path / "times.txt", t, fmt="%.6f")
+    common = ["--steps", 10, "--block", 20, "-q"]
+    assert cli(capsys, "import", tmp_path / "cam.tum", "--kind", "tum", "--plane", "xz", "--out", tmp_path / "a",
+               *common)[0] == 0
+    assert cli(capsys, "import", tmp_path / "cam.txt", "--kind", "kitti", "--times", tmp_path / "times.txt", "--out",
+               tmp_path / "b", *common)[0] == 0
+    _, a = shards(tmp_path / "a")
+    _, b = shards(tmp_path / "b")
+    for split in a:
+        np.testing.assert_allclose(a[split]["target_pos"], b[split]["target_pos"], atol=1e-6)
+        assert np.abs(wrap(a[split]["target_hd"] - b[split]["target_hd"])).max() < 1e-5
+        assert (a[split]["lin_vel"] > 0).all()  # forward along the optical axis
+    k = np.round(start_steps_xz(b["train"]["init_pos"], xz)).astype(int)
+    assert np.abs(wrap(b["train"]["init_hd"] - h[2 * k])).max() < 1e-5  # 0.2 s steps of a 0.1 s log
+
+
+def start_steps_xz(init_pos, xz):
+    """The index in the log of each window's init pose (its nearest log position)."""
+    d = np.linalg.norm(init_pos[:, None, :].astype(np.float64) - xz[None], axis=-1)
+    return np.argmin(d, axis=1) / 2
+
+
 def test_csv_named_columns_and_reversing(tmp_path, capsys):
     t = np.arange(0, 30, 0.05)
     x = -0.3 * t  # driving backwards along -x while facing +x
