@@ -330,6 +330,20 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     assert stdout == "" and finals(out) == []
 
 
+@pytest.mark.parametrize("kind", ["tum", "kitti", "csv", "npz", "rosbag"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_random_bytes_are_one_line(tmp_path, capsys, kind, seed):
+    rng = np.random.default_rng(seed)
+    blob = rng.integers(0, 256, 4096, dtype=np.uint8).tobytes()
+    src = tmp_path / {"rosbag": "x.bag", "npz": "x.npz"}.get(kind, "x.txt")
+    src.write_bytes(blob if seed else b"t,x,y,yaw\n" + blob)
+    (tmp_path / "times.txt").write_bytes(blob)
+    extra = ["--times", tmp_path / "times.txt"] if kind == "kitti" else []
+    rc, stdout, err = cli(capsys, "import", src, "--kind", kind, "--out", tmp_path / "ds", *extra)
+    assert rc == 2 and err.startswith("trajgen: error: ") and err.count("\n") == 1, err
+    assert stdout == "" and finals(tmp_path / "ds") == []
+
+
 def test_refuses_a_folder_of_something_else(tmp_path, circle_log, capsys):
     out = tmp_path / "ds"
     out.mkdir()

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from trajgen.errors import SourceError
+from trajgen.errors import SourceError, TrajgenError
 from trajgen.importing.area import arena_for
 from trajgen.importing.log import PoseLog
 from trajgen.importing.options import ImportOptions
@@ -50,7 +50,13 @@ def prepare(source: Path, opts: ImportOptions) -> tuple[list[Stretch], dict[str,
     source = Path(source)
     if not source.exists():
         raise SourceError(f"cannot read {source} (no such file); check the path")
-    log, odom, facts = read_source(source, opts)
+    try:
+        log, odom, facts = read_source(source, opts)
+    except (TrajgenError, KeyboardInterrupt, MemoryError):
+        raise
+    except Exception as exc:  # a third-party parser meeting bytes it was not made for: one line, not a traceback
+        detail = str(exc).splitlines()[0] if str(exc) else ""
+        raise SourceError(f"cannot read {source} as {opts.kind} ({type(exc).__name__}: {detail[:200]})") from None
     log = log.checked()
     odom = odom.checked() if odom is not None else None
     gap = opts.gap_s or auto_gap(log.t, opts.dt_s)

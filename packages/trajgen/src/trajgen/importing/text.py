@@ -73,13 +73,14 @@ def read_csv(path: Path, columns: tuple[str, ...]) -> PoseLog:
     import pyarrow.csv as pacsv
 
     try:
-        with open(path, "rb") as f:
-            header = f.readline().decode("utf-8").strip()
-    except OSError as exc:
-        raise SourceError(f"cannot read {path} ({exc.strerror or exc}); check the path") from None
+        with pacsv.open_csv(path) as stream:  # the header row, parsed as the table will be (quotes and all)
+            names = list(stream.schema.names)
     except UnicodeDecodeError:
-        raise SourceError(f"cannot read {path} as CSV (not UTF-8 text)") from None
-    names = [h.strip() for h in header.split(",")]
+        raise SourceError(f"cannot read {path} as CSV (its header is not UTF-8 text)") from None
+    except FileNotFoundError:
+        raise SourceError(f"cannot read {path} (no such file); check the path") from None
+    except (OSError, pa.ArrowException) as exc:
+        raise SourceError(f"cannot read {path} as CSV ({str(exc).splitlines()[0]})") from None
     missing = [c for c in columns if c not in names]
     if missing:
         raise SourceError(f"{path}: expected the column(s) {', '.join(missing)} (--columns), got {', '.join(names)}")
