@@ -1,7 +1,8 @@
 """trajgen import: poses per second from a text log and messages per second from a bag, each against its
 baseline measured in this process, alternating rounds (median of the rounds).
 
-- TUM text log of N poses (100 Hz, a circle): ``trajgen.importing.import_log`` (read, resample, windows, fields,
+- TUM text log of N poses (100 Hz, a circle): ``trajgen.importing.import_log`` (read, resample, 100-step windows
+  in blocks of 200 steps, fields,
   Parquet shards, manifest and card) and its reader alone (``read_tum``), against ``numpy.loadtxt`` of the same
   file (the aim: at least 100,000 poses/s imported);
 - a ROS 1 bag and a ROS 2 bag (sqlite3) of M nav_msgs/Odometry messages: the import's bag reader (``read_bag``,
@@ -77,9 +78,9 @@ def write_bag(path: Path, n: int, ros1: bool) -> Path:
     return path
 
 
-def timed(fn) -> float:
+def timed(fn, *args, **kwargs) -> float:
     t0 = time.perf_counter()
-    fn()
+    fn(*args, **kwargs)
     return time.perf_counter() - t0
 
 
@@ -103,12 +104,12 @@ def deserialized(path: Path) -> int:
 
 def text_log(n: int, rounds: int, tmp: Path) -> None:
     src = write_tum(tmp / "log.tum", n)
-    opts = ImportOptions(kind="tum", n_steps=100)
+    opts = ImportOptions(kind="tum", n_steps=100, block_steps=200)
     base, ours, reader = [], [], []
     for r in range(rounds):
-        base.append(n / timed(lambda: np.loadtxt(src)))
-        reader.append(n / timed(lambda: read_tum(src, "xy")))
-        ours.append(n / timed(lambda: import_log(src, tmp / f"tum{r}", opts)))
+        base.append(n / timed(np.loadtxt, src))
+        reader.append(n / timed(read_tum, src, "xy"))
+        ours.append(n / timed(import_log, src, tmp / f"tum{r}", opts))
     b, o, k = statistics.median(base), statistics.median(ours), statistics.median(reader)
     print(f"TUM text log, {n} poses ({src.stat().st_size / 1e6:.1f} MB), median of {rounds} rounds:")
     print(f"  numpy.loadtxt alone                       {b:>10,.0f} poses/s")
@@ -120,14 +121,14 @@ def text_log(n: int, rounds: int, tmp: Path) -> None:
 def bags(m: int, rounds: int, tmp: Path) -> None:
     for name, ros1 in (("ROS 1 .bag", True), ("ROS 2 .db3", False)):
         src = write_bag(tmp / ("odom.bag" if ros1 else "odom_ros2"), m, ros1)
-        opts = ImportOptions(kind="rosbag", topic="/odom", n_steps=100)
+        opts = ImportOptions(kind="rosbag", topic="/odom", n_steps=100, block_steps=200)
         base, deser, reader, ours = [], [], [], []
         for r in range(rounds):
-            base.append(m / timed(lambda: reader_alone(src)))
-            reader.append(m / timed(lambda: read_bag(src, topic="/odom")))
-            ours.append(m / timed(lambda: import_log(src, tmp / f"bag{int(ros1)}{r}", opts)))
+            base.append(m / timed(reader_alone, src))
+            reader.append(m / timed(read_bag, src, topic="/odom"))
+            ours.append(m / timed(import_log, src, tmp / f"bag{int(ros1)}{r}", opts))
             if r == 0:
-                deser.append(m / timed(lambda: deserialized(src)))
+                deser.append(m / timed(deserialized, src))
         b, d, k, o = (statistics.median(x) for x in (base, deser, reader, ours))
         print(f"{name}, {m} nav_msgs/Odometry messages, median of {rounds} rounds:")
         print(f"  rosbags AnyReader alone (raw messages)    {b:>10,.0f} msgs/s")

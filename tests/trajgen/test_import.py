@@ -252,7 +252,7 @@ def test_npz_heading_from_tangent_and_standing_still(tmp_path, capsys):
 def test_hdf5_and_arena_file(tmp_path, circle_log, capsys):
     (tmp_path / "room.yaml").write_text("shape: circle\nside_m: 21\n")
     rc, _, err = cli(capsys, "import", circle_log, "--kind", "tum", "--out", tmp_path / "h5", "--steps", 20, "--block", 40,
-                     "--format", "hdf5", "--arena-file", tmp_path / "room.yaml", "-q")
+                     "--format", "h5", "--arena-file", tmp_path / "room.yaml", "-q")
     assert rc == 0, err
     m, data = shards(tmp_path / "h5")
     assert m["format"] == "hdf5" and m["schema_version"] == 2 and m["geometry"]["shape"] == "circle"

@@ -76,7 +76,7 @@ def make_import_command(*, progress: Callable[[str], Any], console: Callable[[],
                                                              "(overrides --arena).")] = None,
         train_fraction: Annotated[float, typer.Option(help="Share of the windows in train (whole blocks).")] = 0.7,
         per_shard: Annotated[int, typer.Option(help="Windows per shard, at most.")] = 1000,
-        format: Annotated[str, typer.Option(help="Shard format: parquet or hdf5.")] = "parquet",
+        format: Annotated[str, typer.Option(help="Shard format: parquet or hdf5 (or h5).")] = "parquet",
         name: Annotated[str | None, typer.Option(help="Dataset name (default: the folder name).")] = None,
         licence: Annotated[str, typer.Option(help="Licence of the source data (the card's license), e.g. cc-by-4.0.")] = "unknown",
         quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
@@ -91,8 +91,8 @@ def make_import_command(*, progress: Callable[[str], Any], console: Callable[[],
             times_file=str(times) if times is not None else "",
             arena="file" if arena_file is not None else arena,
             arena_config=read_arena_file(arena_file) if arena_file is not None else {},
-            margin_m=margin, train_fraction=train_fraction, per_shard=per_shard, format=format, name=name or "",
-            licence=licence)
+            margin_m=margin, train_fraction=train_fraction, per_shard=per_shard,
+            format="hdf5" if format == "h5" else format, name=name or "", licence=licence)
         t0 = time.perf_counter()
         bar: Progress | None = None
         task: TaskID | None = None
