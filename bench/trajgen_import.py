@@ -1,10 +1,9 @@
 """trajgen import: poses per second from a text log and messages per second from a bag, each against its
 baseline measured in this process, alternating rounds (median of the rounds).
 
-- TUM text log of N poses (100 Hz, a circle): ``trajgen.importing.import_log`` (read, resample, 100-step windows
-  in blocks of 200 steps, fields,
-  Parquet shards, manifest and card) and its reader alone (``read_tum``), against ``numpy.loadtxt`` of the same
-  file (the aim: at least 100,000 poses/s imported);
+- TUM text log of N poses (100 Hz, a circle): ``trajgen.importing.import_log`` (read, resample to 0.2 s, 100-step
+  windows in blocks of 200 steps, fields, Parquet shards, manifest and card) and its reader alone (``read_tum``),
+  against ``numpy.loadtxt`` of the same file (the aim: at least 100,000 poses/s imported);
 - a ROS 1 bag and a ROS 2 bag (sqlite3) of M nav_msgs/Odometry messages: the import's bag reader (``read_bag``,
   stamps and poses of every message) and the whole import, against rosbags' reader alone (``AnyReader`` opened
   and every raw message of the topic iterated, nothing decoded), and rosbags' own deserializer for reference
