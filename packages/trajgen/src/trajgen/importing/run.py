@@ -14,8 +14,8 @@ from trajgen.importing.area import arena_for
 from trajgen.importing.log import PoseLog
 from trajgen.importing.options import ImportOptions
 from trajgen.importing.resample import Stretch, auto_gap, resample
-from trajgen.importing.windows import assign, blocks_of, window_poses
-from trajgen.importing.writer import Windows, source_sha256, write_dataset
+from trajgen.importing.windows import assign, blocks_of, window_index
+from trajgen.importing.writer import source_sha256, write_dataset
 
 
 def read_source(source: Path, opts: ImportOptions) -> tuple[PoseLog, PoseLog | None, dict[str, Any]]:
@@ -107,11 +107,7 @@ def import_log(source: Path, out: Path, opts: ImportOptions, *,
         raise SourceError(f"{source.name}: {len(blocks)} block(s) of up to {opts.the_block} steps cannot be split "
                           f"{opts.train_fraction:g}/{1 - opts.train_fraction:g} into train and eval; lower --block "
                           "(the default is 10 windows) or pass --train-fraction 1")
-    ordered = [b for b, s in zip(blocks, splits, strict=True) if s == "train"]
-    ordered += [b for b, s in zip(blocks, splits, strict=True) if s == "eval"]
-    odom = any(s.odom_pos is not None for s in stretches)
-    pos, hd, opos, ohd, _ = window_poses(stretches, ordered, n_steps=T, odom=odom)
-    n_train = sum(len(b.window_starts) for b, s in zip(blocks, splits, strict=True) if s == "train")
+    windows = window_index(stretches, blocks, splits, n_steps=T)
     arena = arena_for(opts, np.concatenate([s.pos for s in stretches]))
     versions = {}
     if opts.kind == "rosbag":
@@ -136,7 +132,6 @@ def import_log(source: Path, out: Path, opts: ImportOptions, *,
         "licence": opts.licence,
         "versions": versions,
     }
-    windows = Windows(pos, hd, opos, ohd, n_train)
     paths = [s.pos for s in stretches] + [stretches[b.stretch].pos[b.start : b.stop] for b in blocks]
     kinds = ["path"] * len(stretches) + splits
     return write_dataset(out, opts, windows, arena, block, paths=paths, path_splits=kinds, on_progress=on_progress)

@@ -59,29 +59,56 @@ def assign(blocks: list[Block], train_fraction: float) -> list[str]:
     return splits
 
 
-def window_poses(stretches: list[Stretch], blocks: list[Block], *, n_steps: int,
-                 odom: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray]:
-    """The poses of every window of ``blocks``, in order.
+@dataclass(frozen=True)
+class WindowIndex:
+    """The windows of an import, in dataset order (train first), as (stretch, first pose) pairs: the poses of a
+    range of windows are gathered only when its shard is written, so memory stays that of the resampled log.
 
-    Returns
-    -------
-    pos : (n, T+1, 2) float64, m
-    hd : (n, T+1) float64, rad
-    odom_pos, odom_hd : (n, T+1, 2) and (n, T+1) float64, or None
-    t0 : (n,) float64, s, the stamp of each window's init pose
+    Attributes
+    ----------
+    stretches : list of Stretch
+    starts : (n, 2) int64
+        Stretch index and index of the init pose of each window.
+    n_steps : int
+        T.
+    n_train : int
+        The first ``n_train`` windows are train, the rest eval.
     """
-    offsets = np.arange(n_steps + 1)
-    pos, hd, opos, ohd, t0 = [], [], [], [], []
-    for b in blocks:
-        st = stretches[b.stretch]
-        idx = np.asarray(b.window_starts)[:, None] + offsets
-        pos.append(st.pos[idx])
-        hd.append(st.hd[idx])
-        t0.append(st.t[idx[:, 0]])
-        if odom and st.odom_pos is not None and st.odom_hd is not None:
-            opos.append(st.odom_pos[idx])
-            ohd.append(st.odom_hd[idx])
-    if not pos:
-        return (np.zeros((0, n_steps + 1, 2)), np.zeros((0, n_steps + 1)), None, None, np.zeros(0))
-    return (np.concatenate(pos), np.concatenate(hd), np.concatenate(opos) if opos else None,
-            np.concatenate(ohd) if ohd else None, np.concatenate(t0))
+
+    stretches: list[Stretch]
+    starts: np.ndarray
+    n_steps: int
+    n_train: int
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+    @property
+    def has_odometry(self) -> bool:
+        return any(s.odom_pos is not None for s in self.stretches)
+
+    def poses(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Poses of windows ``a`` … ``b − 1``: pos (k, T+1, 2) m, hd (k, T+1) rad, and the odometry's, or None."""
+        k = b - a
+        pos, hd = np.empty((k, self.n_steps + 1, 2)), np.empty((k, self.n_steps + 1))
+        odom = self.has_odometry
+        opos, ohd = (np.empty_like(pos), np.empty_like(hd)) if odom else (None, None)
+        sel = self.starts[a:b]
+        offsets = np.arange(self.n_steps + 1)
+        for s in np.unique(sel[:, 0]):
+            rows = np.flatnonzero(sel[:, 0] == s)
+            st = self.stretches[int(s)]
+            idx = sel[rows, 1][:, None] + offsets
+            pos[rows], hd[rows] = st.pos[idx], st.hd[idx]
+            if opos is not None and ohd is not None and st.odom_pos is not None and st.odom_hd is not None:
+                opos[rows], ohd[rows] = st.odom_pos[idx], st.odom_hd[idx]
+        return pos, hd, opos, ohd
+
+
+def window_index(stretches: list[Stretch], blocks: list[Block], splits: list[str], *, n_steps: int) -> WindowIndex:
+    """The windows of ``blocks``, those of the train blocks first, each split in time order."""
+    ordered = [b for b, s in zip(blocks, splits, strict=True) if s == "train"]
+    n_train = sum(len(b.window_starts) for b in ordered)
+    ordered += [b for b, s in zip(blocks, splits, strict=True) if s != "train"]
+    starts = [(b.stretch, w) for b in ordered for w in b.window_starts]
+    return WindowIndex(stretches, np.array(starts, dtype=np.int64).reshape(-1, 2), n_steps, n_train)

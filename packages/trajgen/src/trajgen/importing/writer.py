@@ -29,20 +29,10 @@ from trajgen.errors import DatasetError
 from trajgen.importing.area import generation_config, is_its_box
 from trajgen.importing.fields import ABSENT_FIELDS, field_specs, window_fields
 from trajgen.importing.options import ImportOptions
+from trajgen.importing.windows import WindowIndex
 
 IMPORT_FILE = f"{RECEIPTS}/import.json"  # the import's options and source hash, saved before the first shard
 _TOP_LEVEL = {"manifest.json", "README.md", "arena.png", RECEIPTS, "train", "eval"}
-
-
-@dataclass(frozen=True)
-class Windows:
-    """The windows of one import, in dataset order (train first), and what the shards are cut from."""
-
-    pos: np.ndarray  # (n, T+1, 2) float64, m
-    hd: np.ndarray  # (n, T+1) float64, rad
-    odom_pos: np.ndarray | None
-    odom_hd: np.ndarray | None
-    n_train: int
 
 
 @dataclass(frozen=True)
@@ -141,22 +131,36 @@ def check_folder(out: Path, chash: str, shards: list[Shard]) -> None:
                     raise DatasetError(f"{other} (shard {split}/{f.name} is not one this import makes); {FIX}")
 
 
-def coverage(arena: ArenaConfig, positions: np.ndarray, bins: int = 16) -> dict:
-    """The manifest's ``coverage`` of ``positions`` (n, 2) m over the arena's bounding box (the free bins only)."""
-    geometry = walls_of(arena)
-    (x0, x1), (y0, y1) = geometry.extent
-    ex, ey = np.linspace(x0, x1, bins + 1), np.linspace(y0, y1, bins + 1)
-    free = free_bins(geometry, ex, ey)
-    counts, _, _ = np.histogram2d(positions[:, 0], positions[:, 1], bins=[ex, ey])
-    near = int(np.sum(geometry.clearance(positions[:, 0] + 1j * positions[:, 1]) < NEAR_WALL_M))
-    summary = _summary(counts[free] if free.any() else counts.ravel(), near, len(positions),
-                       half_m=max(x1 - x0, y1 - y0) / 2)
-    summary["bins"] = bins
-    return {**summary, "free_bins": int(free.sum()), "counts_xy": counts.astype(int).tolist(),
-            "free_xy": free.astype(int).tolist()}
+class Coverage:
+    """The manifest's ``coverage`` of the windows' ``target_pos``, accumulated shard by shard, over a
+    ``bins × bins`` grid of the arena's bounding box (statistics over the free bins only)."""
+
+    def __init__(self, arena: ArenaConfig, bins: int = 16):
+        self.geometry = walls_of(arena)
+        (x0, x1), (y0, y1) = self.geometry.extent
+        self.edges = np.linspace(x0, x1, bins + 1), np.linspace(y0, y1, bins + 1)
+        self.half = max(x1 - x0, y1 - y0) / 2
+        self.bins = bins
+        self.counts = np.zeros((bins, bins))
+        self.near = self.n = 0
+
+    def add(self, positions: np.ndarray) -> None:
+        """Count ``positions`` (k, 2) m."""
+        p = positions.reshape(-1, 2).astype(np.float64)
+        counts, _, _ = np.histogram2d(p[:, 0], p[:, 1], bins=list(self.edges))
+        self.counts += counts
+        self.near += int(np.sum(self.geometry.clearance(p[:, 0] + 1j * p[:, 1]) < NEAR_WALL_M))
+        self.n += len(p)
+
+    def result(self) -> dict:
+        free = free_bins(self.geometry, *self.edges)
+        summary = _summary(self.counts[free] if free.any() else self.counts.ravel(), self.near, self.n, half_m=self.half)
+        summary["bins"] = self.bins
+        return {**summary, "free_bins": int(free.sum()), "counts_xy": self.counts.astype(int).tolist(),
+                "free_xy": free.astype(int).tolist()}
 
 
-def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: ArenaConfig, source: dict,
+def write_dataset(out: Path, opts: ImportOptions, windows: WindowIndex, arena: ArenaConfig, source: dict,
                   *, paths: list[np.ndarray], path_splits: list[str] | None = None, on_progress: Callable[[int, int], None] | None = None) -> dict:
     """Write (or resume) the dataset of ``windows`` in ``out``; return ``{"made", "kept", "manifest"}``.
 
@@ -165,7 +169,7 @@ def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: Arena
     :func:`~trajgen.importing.card.write_import_card`).
     """
     out = Path(out)
-    n = len(windows.pos)
+    n = len(windows)
     chash = opts.content_hash(source["sha256"])
     per_shard = min(opts.per_shard, max(windows.n_train, n - windows.n_train))
     shards = plan(windows.n_train, n - windows.n_train, per_shard, opts.format)
@@ -188,19 +192,19 @@ def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: Arena
             if not unchanged:
                 write_json(out / IMPORT_FILE, record)
         receipts = []
+        cover = Coverage(arena)
         if on_progress:
             on_progress(0, n)
         for s in shards:
+            pos, hd, opos, ohd = windows.poses(s.first, s.first + s.n)
+            cover.add(pos[:, 1:])
             r = _kept_receipt(out, s, chash)
             if r is None:
                 for p in (out / s.path, out / RECEIPTS / (Path(s.path).name + ".json")):
                     remove_stale_temps(p)
-                sl = slice(s.first, s.first + s.n)
-                arrays = window_fields(
-                    windows.pos[sl], windows.hd[sl], opts.dt_s, first_id=s.first,
-                    odom_pos=None if windows.odom_pos is None else windows.odom_pos[sl],
-                    odom_hd=None if windows.odom_hd is None else windows.odom_hd[sl])
-                meta: dict[str, str | int] = {"schema_version": version, "split": s.split, "shard_index": s.global_index, "seed": "import"}
+                arrays = window_fields(pos, hd, opts.dt_s, first_id=s.first, odom_pos=opos, odom_hd=ohd)
+                meta: dict[str, str | int] = {"schema_version": version, "split": s.split, "shard_index": s.global_index,
+                                              "seed": "import"}
                 digest, size = write_shard(out / s.path, arrays, opts.format, meta)
                 r = _receipt(s, digest, size, chash)
                 write_json(out / RECEIPTS / (Path(s.path).name + ".json"), r)
@@ -225,7 +229,6 @@ def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: Arena
                     write_import_card(out, current, arena, paths, path_splits)
                 return {"made": made, "kept": kept, "manifest": current}
             (x0, x1), (y0, y1) = arena.extent
-            targets = windows.pos[:, 1:].reshape(-1, 2)
             manifest = {
                 "schema_version": version,
                 "dataset_version": cfg.dataset_version,
@@ -241,11 +244,11 @@ def write_dataset(out: Path, opts: ImportOptions, windows: Windows, arena: Arena
                 "backend": "import",
                 "arena": {"side_m": max(x1 - x0, y1 - y0), "xmin": x0, "xmax": x1, "ymin": y0, "ymax": y1},
                 "geometry": walls_of(arena).to_json(),
-                "fields": field_specs(odom=windows.odom_pos is not None),
+                "fields": field_specs(odom=windows.has_odometry),
                 "absent_fields": list(ABSENT_FIELDS),
                 "splits": splits,
                 "shards": entries,
-                "coverage": coverage(arena, targets),
+                "coverage": cover.result(),
                 "source": {k: v for k, v in source.items() if k != "versions"},
             }
             from trajgen.importing.card import write_import_card
