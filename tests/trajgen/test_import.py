@@ -287,7 +287,8 @@ def test_resume_repair_and_refusal(tmp_path, circle_log, capsys):
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
 
-@pytest.mark.parametrize("case", ["backwards", "short", "garbage", "binary", "missing", "columns", "outside", "nan"])
+@pytest.mark.parametrize("case", ["backwards", "short", "garbage", "binary", "missing", "columns", "outside", "nan",
+                                  "same_stamp", "empty"])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     t = np.arange(0, 30, 0.1)
     pos, hd = circle(t)
@@ -319,6 +320,12 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
         write_tum(src, t, pos, hd)
         extra = ["--arena", "4x4"]
         want = "expected the path inside the arena"
+    elif case == "same_stamp":
+        write_tum(src, np.zeros_like(t), pos, hd)
+        want = "expected at least 2 distinct stamps"
+    elif case == "empty":
+        src.write_text("# t x y z qx qy qz qw\n")
+        want = "got no data"
     else:
         pos[7, 0] = np.nan
         write_tum(src, t, pos, hd)

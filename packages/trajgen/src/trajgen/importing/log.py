@@ -59,6 +59,9 @@ class PoseLog:
             raise SourceError(f"{self.what}: expected stamps that never go backwards, got t = {t[i + 1]:.9f} s after "
                               f"{t[i]:.9f} s at pose {i + 1}; sort the log or fix its clock")
         keep = np.concatenate([[True], dt > 0])
+        if keep.sum() < 2:
+            raise SourceError(f"{self.what}: expected at least 2 distinct stamps, got all {len(t)} equal to {t[0]!r} s "
+                              "(unset header stamps?); record with stamps or use a log that has them")
         if not keep.all():
             t, pos = t[keep], pos[keep]
             hd = None if hd is None else hd[keep]
