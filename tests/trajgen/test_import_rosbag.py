@@ -187,6 +187,21 @@ def test_pose_stamped_and_tf_give_the_same_windows(bags, tmp_path, capsys):
                 np.testing.assert_array_equal(got[name][split][k], v, err_msg=f"{name} {k}")
 
 
+def test_ros1_chunk_reader_equals_rosbags_iteration(bags, monkeypatch):
+    """The ROS 1 fast path (message data read from the chunks by the bag's index) gives what rosbags' public
+    iteration gives, bit for bit, for every topic kind it serves."""
+    import trajgen.importing.rosbag as rb
+
+    for topic in ("/ground_truth", "/pose", "/odom"):
+        fast = rb.read_bag(bags["ros1"], topic=topic)
+        with monkeypatch.context() as m:
+            m.setattr(rb, "_ros1_data", lambda reader, conns: None)
+            slow = rb.read_bag(bags["ros1"], topic=topic)
+        for a, b in ((fast[0].t, slow[0].t), (fast[0].pos, slow[0].pos), (fast[0].hd, slow[0].hd)):
+            assert np.array_equal(a, b), topic
+        assert fast[2] == slow[2]
+
+
 @pytest.mark.parametrize("case", ["missing", "odom_missing", "unsupported", "tf_pair", "backwards", "not_a_bag",
                                   "no_rosbags"])
 def test_bad_bags(bags, tmp_path, capsys, monkeypatch, case):
