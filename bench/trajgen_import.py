@@ -5,7 +5,7 @@ baseline measured in this process, alternating rounds (median of the rounds).
   windows in blocks of 200 steps, fields, Parquet shards, manifest and card) and its reader alone (``read_tum``),
   against ``numpy.loadtxt`` of the same file (the aim: at least 100,000 poses/s imported);
 - a ROS 1 bag and a ROS 2 bag (sqlite3) of M nav_msgs/Odometry messages: the import's bag reader (``read_bag``,
-  stamps and poses of every message) and the whole import, against rosbags' reader alone (``AnyReader`` opened
+  stamps and poses of every message; ROS 1 from the chunks by the bag's index) and the whole import, against rosbags' reader alone (``AnyReader`` opened
   and every raw message of the topic iterated, nothing decoded), and rosbags' own deserializer for reference
   (the aim: at least 50,000 messages/s).
 

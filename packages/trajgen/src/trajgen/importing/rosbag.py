@@ -75,8 +75,8 @@ def decode_poses(raws: list[bytes | memoryview], *, ros2: bool, odom: bool) -> t
 
     ROS 2 (CDR): a 4-byte encapsulation header (little-endian only here), then fields aligned to their size from
     byte 4, strings as a uint32 length (with the final NUL) and the bytes. ROS 1: packed, the header with ``seq``
-    first, strings as a length and the bytes. With it a bag is read 5.2× (ROS 2) and 3.1× (ROS 1) faster than
-    with rosbags' deserializer (bench/trajgen_import.py).
+    first, strings as a length and the bytes. With it a bag is read 4–6× faster than with rosbags' deserializer
+    (bench/trajgen_import.py).
 
     Raises
     ------
