@@ -70,6 +70,12 @@ class Msgs:
     def pose_stamped(self, t, xy, hd, i):
         return self.T["geometry_msgs/msg/PoseStamped"](header=self.header(t, "map", i), pose=self.pose(xy, hd))
 
+    def pose_cov(self, t, xy, hd, i):
+        T = self.T
+        return T["geometry_msgs/msg/PoseWithCovarianceStamped"](
+            header=self.header(t, "map", i),
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=self.pose(xy, hd), covariance=np.full(36, 0.01)))
+
     def tf(self, t, xy, hd, i):
         T = self.T
 
@@ -93,7 +99,7 @@ def to_odom_frame(pos, hd):
     return pos @ np.array([[c, s], [-s, c]]) + ODOM_SHIFT, hd + ODOM_TURN
 
 
-def write_bag(path, store, *, twist=True, backwards_at=None, duration=60.0):
+def write_bag(path, store, *, twist=True, backwards_at=None, duration=40.0):
     """A bag of /ground_truth (Odometry, twist or not), /odom (Odometry in a turned and shifted frame, 40 Hz),
     /pose (PoseStamped), /tf (map -> base_link beside another transform) and /chatter (String)."""
     mk = Msgs(store)
@@ -102,12 +108,14 @@ def write_bag(path, store, *, twist=True, backwards_at=None, duration=60.0):
     to = stamps(duration, rate=20.0, seed=1)
     opos, ohd = to_odom_frame(*circle(to))
     topics = {"/ground_truth": "nav_msgs/msg/Odometry", "/odom": "nav_msgs/msg/Odometry",
-              "/pose": "geometry_msgs/msg/PoseStamped", "/tf": "tf2_msgs/msg/TFMessage", "/chatter": "std_msgs/msg/String"}
+              "/pose": "geometry_msgs/msg/PoseStamped", "/tf": "tf2_msgs/msg/TFMessage", "/chatter": "std_msgs/msg/String",
+              "/amcl_pose": "geometry_msgs/msg/PoseWithCovarianceStamped"}
     records = []
     for i, ti in enumerate(t):
         ts = ti if backwards_at is None or i != backwards_at else ti - 1.0
         records += [(ti, "/ground_truth", mk.odometry(ts, pos[i], hd[i], i, twist=twist, frame="map")),
-                    (ti, "/pose", mk.pose_stamped(ti, pos[i], hd[i], i)), (ti, "/tf", mk.tf(ti, pos[i], hd[i], i))]
+                    (ti, "/pose", mk.pose_stamped(ti, pos[i], hd[i], i)), (ti, "/tf", mk.tf(ti, pos[i], hd[i], i)),
+                    (ti, "/amcl_pose", mk.pose_cov(ti, pos[i], hd[i], i))]
     records += [(ti, "/odom", mk.odometry(ti, opos[i], ohd[i], i, twist=twist)) for i, ti in enumerate(to)]
     records.append((0.5, "/chatter", mk.string("hello")))
     records.sort(key=lambda r: r[0])
@@ -158,7 +166,7 @@ def test_ground_truth_and_odometry(bags, which, tmp_path, capsys):
     assert src["topic"] == "/ground_truth" and src["odom_topic"] == "/odom" and src["topic_type"] == "nav_msgs/msg/Odometry"
     assert src["topic_twist"] is (which != "ros2") and src["odom_twist"] is (which != "ros2")
     assert src["file"] == ("run_mcap" if which == "mcap" else src["file"])
-    assert src["n_poses"] == 1500 and src["odom_n_poses"] == 1200 and src["t_start_s"] == EPOCH
+    assert src["n_poses"] == 1000 and src["odom_n_poses"] == 800 and src["t_start_s"] == EPOCH
     assert {"odom_pos", "odom_hd", "odom_lin_vel", "odom_ang_vel", "odom_ego_vel"} <= set(m["fields"])
     assert m["absent_fields"] == ["action", "cmd_ang"] and "rosbags" in m["versions"]
     for a in data.values():
@@ -170,10 +178,10 @@ def test_ground_truth_and_odometry(bags, which, tmp_path, capsys):
         assert np.abs(wrap(a["odom_hd"] - a["target_hd"])).max() < 1e-5
 
 
-def test_pose_stamped_and_tf_give_the_same_windows(bags, tmp_path, capsys):
+def test_pose_stamped_pose_with_covariance_and_tf_give_the_same_windows(bags, tmp_path, capsys):
     got = {}
     for name, extra in (("pose", ["--topic", "/pose"]), ("tf", ["--tf", "map:base_link"]),
-                        ("gt", ["--topic", "/ground_truth"])):
+                        ("amcl", ["--topic", "/amcl_pose"]), ("gt", ["--topic", "/ground_truth"])):
         rc, _, err = cli(capsys, "import", bags["ros1"], "--kind", "rosbag", *extra, "--out", tmp_path / name,
                          "--steps", 20, "--block", 40, "-q")
         assert rc == 0, err
@@ -181,7 +189,7 @@ def test_pose_stamped_and_tf_give_the_same_windows(bags, tmp_path, capsys):
         assert "odom_pos" not in m["fields"]
     check_circle(got["tf"]["train"])
     assert m["source"]["tf"] is None
-    for name in ("pose", "tf"):
+    for name in ("pose", "tf", "amcl"):
         for split in ("train", "eval"):
             for k, v in got["gt"][split].items():
                 np.testing.assert_array_equal(got[name][split][k], v, err_msg=f"{name} {k}")
@@ -192,7 +200,7 @@ def test_ros1_chunk_reader_equals_rosbags_iteration(bags, monkeypatch):
     iteration gives, bit for bit, for every topic kind it serves."""
     import trajgen.importing.rosbag as rb
 
-    for topic in ("/ground_truth", "/pose", "/odom"):
+    for topic in ("/ground_truth", "/pose", "/odom", "/amcl_pose"):
         fast = rb.read_bag(bags["ros1"], topic=topic)
         with monkeypatch.context() as m:
             m.setattr(rb, "_ros1_data", lambda reader, conns: None)
@@ -207,8 +215,9 @@ def test_ros1_chunk_reader_equals_rosbags_iteration(bags, monkeypatch):
 def test_bad_bags(bags, tmp_path, capsys, monkeypatch, case):
     src, extra = bags["ros1"], ["--topic", "/ground_truth"]
     if case == "missing":
-        extra, want = ["--topic", "/gt"], ("expected the topic /gt (--topic), got none; the bag has /chatter "
-                                           "(std_msgs/msg/String), /ground_truth (nav_msgs/msg/Odometry), /odom")
+        extra, want = ["--topic", "/gt"], ("expected the topic /gt (--topic), got none; the bag has /amcl_pose "
+                                           "(geometry_msgs/msg/PoseWithCovarianceStamped), /chatter (std_msgs/msg/String), "
+                                           "/ground_truth (nav_msgs/msg/Odometry), /odom")
     elif case == "odom_missing":
         extra, want = [*extra, "--odom-topic", "/wheel"], "expected the topic /wheel (--odom-topic)"
     elif case == "unsupported":

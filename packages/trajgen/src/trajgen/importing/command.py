@@ -22,7 +22,7 @@ IMPORT_HELP = """Import a recorded path (a ROS bag, or a TUM, KITTI, CSV or .npz
 
 \b
 Kinds:
-  rosbag  ROS 1 .bag, ROS 2 bag folder (.db3 or .mcap) via rosbags (pip install 'trajgen\\[ros]'): nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped, tf2_msgs/msg/TFMessage (with --tf)
+  rosbag  ROS 1 .bag, ROS 2 bag folder (.db3 or .mcap) via rosbags (pip install 'trajgen\\[ros]'): nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped, geometry_msgs/msg/PoseWithCovarianceStamped, tf2_msgs/msg/TFMessage (with --tf)
   tum     lines 't x y z qx qy qz qw' (# comments)
   kitti   lines of the 3x4 pose [R|t], row by row, with --times FILE (one stamp per line)
   csv     a header row; --columns names the t, x, y (and yaw) columns
@@ -63,9 +63,9 @@ def make_import_command(*, progress: Callable[[str], Any], console: Callable[[],
                                                        "(default: the larger of 2 x dt and 5 x the median interval).")] = None,
         min_speed: Annotated[float, typer.Option(help="Heading from the tangent: hold the last one below this speed, m/s.")] = 0.05,
         topic: Annotated[str | None, typer.Option(help="rosbag: the pose source (the ground truth when there is "
-                                                       "odometry too): Odometry, PoseStamped or a TFMessage topic with --tf.")] = None,
+                                                       "odometry too): Odometry, PoseStamped, PoseWithCovarianceStamped or a TFMessage topic with --tf.")] = None,
         odom_topic: Annotated[str | None, typer.Option(help="rosbag: the odometry source (nav_msgs/msg/Odometry or "
-                                                            "PoseStamped) of the odom_* fields.")] = None,
+                                                            "a pose topic) of the odom_* fields.")] = None,
         tf: Annotated[str | None, typer.Option(help="rosbag: PARENT:CHILD, the transform of a TFMessage topic "
                                                     "(--topic, default /tf), e.g. map:base_link.")] = None,
         times: Annotated[Path | None, typer.Option(help="kitti: the times file, one stamp in seconds per pose row.")] = None,

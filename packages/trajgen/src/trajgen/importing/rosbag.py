@@ -3,7 +3,8 @@
 Messages read, with the time of each from its header stamp:
 
 - ``nav_msgs/msg/Odometry``: ``pose.pose`` (and whether ``twist.twist`` is filled, for the source block);
-- ``geometry_msgs/msg/PoseStamped``: ``pose``;
+- ``geometry_msgs/msg/PoseStamped``: ``pose``; ``geometry_msgs/msg/PoseWithCovarianceStamped`` (e.g. AMCL's
+  ``/amcl_pose``): ``pose.pose`` (it lies where a PoseStamped's pose does);
 - ``tf2_msgs/msg/TFMessage`` (``/tf``, ``/tf_static``): the transforms from frame PARENT to frame CHILD
   (``--tf PARENT:CHILD``), a direct edge of the tree.
 
@@ -26,8 +27,9 @@ from trajgen.importing.log import PoseLog, project, yaw_of_quaternion
 
 ODOMETRY = "nav_msgs/msg/Odometry"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+POSE_COV_STAMPED = "geometry_msgs/msg/PoseWithCovarianceStamped"
 TF = "tf2_msgs/msg/TFMessage"
-SUPPORTED = (ODOMETRY, POSE_STAMPED, TF)
+SUPPORTED = (ODOMETRY, POSE_STAMPED, POSE_COV_STAMPED, TF)
 #: tf2_msgs is not in rosbags' bundled stores; ROS 2 bags without embedded definitions need it registered
 TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
 INSTALL = "reading ROS bags needs the rosbags package: pip install 'trajgen[ros]' (or pip install rosbags)"
@@ -71,7 +73,8 @@ def _gather(buf: np.ndarray, at: np.ndarray, n_bytes: int, dtype: str) -> np.nda
 
 def decode_poses(raws: list[bytes | memoryview], *, ros2: bool, odom: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Stamps (k,) s, poses (k, 7) = (x, y, z, qx, qy, qz, qw) and twists (k, 6) (Odometry only, else None) of
-    serialized Odometry (``odom``) or PoseStamped messages, read at their field offsets, all at once (numpy).
+    serialized Odometry (``odom``), PoseStamped or PoseWithCovarianceStamped messages (the pose right after the
+    header in both), read at their field offsets, all at once (numpy).
 
     ROS 2 (CDR): a 4-byte encapsulation header (little-endian only here), then fields aligned to their size from
     byte 4, strings as a uint32 length (with the final NUL) and the bytes. ROS 1: packed, the header with ``seq``
@@ -176,8 +179,8 @@ def read_bag(path: Path, *, topic: str, odom_topic: str = "", tf: str = "",
     Parameters
     ----------
     topic : str
-        The pose source (Odometry or PoseStamped, or a TFMessage topic with ``tf``). Empty: the tf topic when
-        ``tf`` is given, else the only Odometry/PoseStamped topic of the bag.
+        The pose source (Odometry, PoseStamped, PoseWithCovarianceStamped, or a TFMessage topic with ``tf``).
+        Empty: the tf topic when ``tf`` is given, else the only pose topic of the bag.
     odom_topic : str
         The odometry source (``odom_*`` fields), optional.
     tf : str
@@ -205,7 +208,7 @@ def read_bag(path: Path, *, topic: str, odom_topic: str = "", tf: str = "",
             if tf:
                 topic = "/tf" if "/tf" in by_topic else ""
             else:
-                poses = [c.topic for c in reader.connections if c.msgtype in (ODOMETRY, POSE_STAMPED)
+                poses = [c.topic for c in reader.connections if c.msgtype in (ODOMETRY, POSE_STAMPED, POSE_COV_STAMPED)
                          and c.topic != odom_topic]
                 topic = poses[0] if len(set(poses)) == 1 else ""
             if not topic:
