@@ -27,6 +27,7 @@ from trajgen.errors import (
     LockHeldError,
     NoSpaceError,
     RuntimeFailure,
+    SourceError,
     TrajgenError,
     WorkerError,
 )
@@ -84,6 +85,7 @@ __all__ = [
     "PolicyConfig",
     "RobotConfig",
     "RuntimeFailure",
+    "SourceError",
     "TrajgenError",
     "WallAvoidingRandomPolicy",
     "WorkerError",

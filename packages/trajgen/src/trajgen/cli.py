@@ -16,6 +16,7 @@ from typer.exceptions import TyperException
 
 from trajgen.config import GenerationConfig, from_dict, replace_path
 from trajgen.errors import ConfigError, DatasetError, Interrupted, TrajgenError
+from trajgen.importing.command import IMPORT_EPILOG_INVALID, IMPORT_HELP, make_import_command
 
 if TYPE_CHECKING:  # rich is imported when a progress bar is shown, not for --help
     from rich.console import Console
@@ -307,8 +308,7 @@ def generate(
         print(out / "manifest.json")
 
 
-from trajgen.importing.command import IMPORT_EPILOG_INVALID, IMPORT_HELP, make_import_command  # noqa: E402
-
+# registered here, after the helpers it takes, so that the command's module imports nothing of this one
 app.command("import", help=IMPORT_HELP, epilog=_exit_status(
     "the folder is locked by another writer, the disk is full, an I/O error", IMPORT_EPILOG_INVALID,
 ))(make_import_command(progress=_progress, console=_stderr_console, read_arena_file=read_arena_file))
