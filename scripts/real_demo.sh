@@ -38,7 +38,9 @@ scripts/real_logs.sh "$LOGS"
 # 2. decoding error: the training data's own eval split on the same windows, then each log (KITTI lies far outside
 #    the arena: without --allow-outside it is refused, which is shown first)
 run "$BIN/slgcm-export" "$CKPT" --data "$TRAIN_DATA" --split eval --max-trajectories 1000 \
-  --window-steps "$WINDOW_STEPS" --out "$OUT/train-eval/acts.h5"
+  --window-steps "$WINDOW_STEPS" --out "$OUT/train-eval/acts.h5" --target-null "$OUT/train-eval/target_null.h5"
+run "$BIN/slgcm-export" "$CKPT" --untrained --data "$TRAIN_DATA" --split eval --max-trajectories 1000 \
+  --window-steps "$WINDOW_STEPS" --out "$OUT/train-eval/untrained.h5"
 run "$BIN/slgcm-eval" "$CKPT" --data "$TRAIN_DATA" --out "$OUT/train-eval" --max-trajectories 1000
 run "$BIN/slgcm-eval" "$CKPT" --data "$DATA/sargolini" --out "$OUT/sargolini/eval"
 if "$BIN/slgcm-eval" "$CKPT" --data "$DATA/kitti00" --out "$OUT/kitti00/eval" 2>"$OUT/kitti00-refused.txt"; then
@@ -63,5 +65,13 @@ run "$BIN/gridstats" report "$OUT/sargolini/acts.h5" --out "$OUT/sargolini/repor
 run "$BIN/gridstats" report "$OUT/kitti00/acts.h5" --out "$OUT/kitti00/report" --shuffles "$SHUFFLES" \
   --null "$OUT/kitti00/untrained.h5" --null "$OUT/kitti00/target_null.h5"
 # the training arena's windows, scored the same way, for comparison
-run "$BIN/gridstats" report "$OUT/train-eval/acts.h5" --out "$OUT/train-eval/report" --shuffles "$SHUFFLES"
+run "$BIN/gridstats" report "$OUT/train-eval/acts.h5" --out "$OUT/train-eval/report" --shuffles "$SHUFFLES" \
+  --null "$OUT/train-eval/untrained.h5" --null "$OUT/train-eval/target_null.h5"
 echo "reports: $OUT/sargolini/report/report.html $OUT/kitti00/report/report.html"
+# 4. figures of docs/real-data.md: the paths against the training arena, and the same units over the rat's box along
+#    the real path and in the training data (a unit keeps its map if the two correlate)
+run "$BIN/python" scripts/real_paths_figure.py "$OUT/sargolini/acts.h5" "$OUT/kitti00/acts.h5" "$OUT/real-paths.png"
+run "$BIN/python" scripts/real_transfer.py "$OUT/sargolini/acts.h5" "$OUT/train-eval/acts.h5" \
+  --figure "$OUT/real-sargolini-vs-training.png"
+run "$BIN/python" scripts/real_transfer.py "$OUT/sargolini/acts.h5" "$OUT/train-eval/acts.h5" --from-step 10
+run "$BIN/python" scripts/real_transfer.py "$OUT/sargolini/untrained.h5" "$OUT/train-eval/untrained.h5"
