@@ -61,3 +61,18 @@ def test_a_checkpoint_written_before_the_move_loads_and_runs():
     feats = loaded.net.features(vel, loaded.place.code(pos0), loaded.hd.code(torch.zeros(2)))
     assert feats.readout_input.shape == (2, 5, loaded.net.bottleneck.out_features)
     assert torch.isfinite(feats.readout_input).all()
+
+
+def test_the_export_and_eval_tools_never_import_lightning():
+    """slgcm-export and slgcm-eval load a checkpoint and run plain torch: importing Lightning took three times as
+    long as torch on the 2-core hosts, so their code paths (and the package's names) are loaded without it."""
+    import subprocess
+    import sys
+
+    code = ("import sys, slgcm, slgcm.outputs.cli, slgcm.outputs.export, slgcm.outputs.evaluate, slgcm.outputs.curves\n"
+            "slgcm.read_manifest, slgcm.PlaceCells, slgcm.export_activations, slgcm.load_checkpoint\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('lightning', 'pytorch_lightning')))\n"
+            "slgcm.GridCellModule\n"
+            "print('lightning' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[0] == "[]" and out[1] == "True"

@@ -15,11 +15,33 @@ Underneath all four: :mod:`slgcm.errors` (typed errors with exit statuses) and :
 whole or not at all). Datasets are read through ``datasets/FORMAT.md`` only; trajgen is never imported.
 """
 
-from slgcm.data import Manifest, TrajectoryDataModule, read_manifest
+from typing import TYPE_CHECKING
+
+from slgcm._lazy import attach
 from slgcm.errors import CheckpointError, ConfigError, DatasetError, SlgcmError, StorageError, TrainingError
-from slgcm.model import GridCellNet, HeadDirectionCells, PlaceCells
-from slgcm.outputs import EvalResult, evaluate, export_activations
-from slgcm.training import GridCellModule, Loaded, load_checkpoint, train
+
+if TYPE_CHECKING:
+    from slgcm.data import Manifest, TrajectoryDataModule, read_manifest
+    from slgcm.model import GridCellNet, HeadDirectionCells, PlaceCells
+    from slgcm.outputs import EvalResult, evaluate, export_activations
+    from slgcm.training import GridCellModule, Loaded, load_checkpoint, train
+
+# loaded on first use: the export and eval tools never import Lightning (slgcm._lazy)
+__getattr__, __dir__ = attach(__name__, {
+    "Manifest": "slgcm.data.manifest",
+    "TrajectoryDataModule": "slgcm.data.datamodule",
+    "read_manifest": "slgcm.data.manifest",
+    "GridCellNet": "slgcm.model.network",
+    "HeadDirectionCells": "slgcm.model.cells",
+    "PlaceCells": "slgcm.model.cells",
+    "EvalResult": "slgcm.outputs.evaluate",
+    "evaluate": "slgcm.outputs.evaluate",
+    "export_activations": "slgcm.outputs.export",
+    "GridCellModule": "slgcm.training.module",
+    "Loaded": "slgcm.training.build",
+    "load_checkpoint": "slgcm.training.build",
+    "train": "slgcm.training.train",
+})
 
 __version__ = "0.1.0"
 
