@@ -58,19 +58,20 @@ def summarise(lin: np.ndarray, ang: np.ndarray) -> dict:
     return out
 
 
-def speed_profile(manifest: Manifest, split: str = "train", velocity_field: str = "ego_vel") -> dict:
+def speed_profile(manifest: Manifest, split: str = "train", velocity_field: str = "ego_vel", *,
+                  verify: bool = True) -> dict:
     """The speed record of a split, from a cheap sample: the first ``PROFILE_ROWS`` trajectories of up to
     ``PROFILE_SHARDS`` shards spread evenly over the split (the first and the last included).
 
     What ``slgcm-train`` stores in the checkpoint as ``config["dataset"]["speeds"]`` (:func:`summarise`, plus
-    ``velocity_field`` and ``shards_sampled``). Shards are not checksummed here (training verifies them as it
-    reads them); their values are checked as always.
+    ``velocity_field`` and ``shards_sampled``). With ``verify`` (training's ``data.verify``) each sampled shard's
+    sha256 is checked first, so a damaged shard is reported as such; its values are checked as always.
     """
     shards = manifest.split_shards(split)
     picks = sorted({round(i * (len(shards) - 1) / max(1, PROFILE_SHARDS - 1)) for i in range(PROFILE_SHARDS)})
     lin, ang = [], []
     for i in picks:
-        for block in iter_shard_blocks(manifest, shards[i], (velocity_field,), PROFILE_ROWS, verify=False):
+        for block in iter_shard_blocks(manifest, shards[i], (velocity_field,), PROFILE_ROWS, verify=verify):
             v, w = step_speeds(block[velocity_field], manifest.dt)
             lin.append(v)
             ang.append(w)

@@ -171,7 +171,8 @@ def train(cfg: DictConfig) -> float | None:
     run_config["dataset"] = {"root": str(m.root), "name": m.raw.get("name"), "T": m.T, "dt": m.dt,
                              "dataset_version": m.raw.get("dataset_version"), "extent": m.extent.tolist(),
                              # the training speeds (a sample), so that export and eval can tell data far outside them
-                             "speeds": speed_profile(m, datamodule.train_split, datamodule.velocity_field)}
+                             "speeds": speed_profile(m, datamodule.train_split, datamodule.velocity_field,
+                                                     verify=datamodule.verify)}
     # the network's input size follows data.velocity_input (training/build.py); the stored config says what was built
     run_config["model"]["net"]["input_size"] = input_size(datamodule.velocity_input)
     geometry = m.geometry.to_json() if m.geometry is not None else None
