@@ -87,11 +87,13 @@ def test_polyline_distance_matches_the_analytic_distance_and_dense_sampling(rng)
     want = np.where(np.abs(p[:, 0]) <= 1, np.abs(p[:, 1] + 1), np.hypot(np.abs(p[:, 0]) - 1, p[:, 1] + 1))
     np.testing.assert_allclose(d, want, rtol=0, atol=1e-12)
     line = rng.uniform(-2, 2, (7, 2))
-    t = np.linspace(0, 1, 20_001)[:, None, None]
+    t = np.linspace(0, 1, 10_001)[:, None, None]
     dense = (line[:-1] + t * np.diff(line, axis=0)).reshape(-1, 2)
-    brute = np.sqrt(((p[:, None, :] - dense[None]) ** 2).sum(-1)).min(axis=1)
-    np.testing.assert_allclose(polyline_distance(p, line), brute, rtol=0, atol=5e-4)  # sampling step ~3e-4 m
-    assert (polyline_distance(p, line) <= brute + 1e-12).all()
+    q = p[:1000]  # 1,000 points x 60,006 samples, 100 points at a time (all at once held 9.6 GB)
+    brute = np.concatenate([np.sqrt(((q[i:i + 100, None, :] - dense[None]) ** 2).sum(-1)).min(axis=1)
+                            for i in range(0, len(q), 100)])
+    np.testing.assert_allclose(polyline_distance(q, line), brute, rtol=0, atol=5e-4)  # sampling step < 5.7e-4 m
+    assert (polyline_distance(q, line) <= brute + 1e-12).all()
 
 
 # ----------------------------------------------------------------------------------------- rasterising

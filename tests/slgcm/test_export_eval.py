@@ -170,16 +170,27 @@ def test_loaded_network_reproduces_the_manifest_arena(trained, dataset_parquet):
 def test_cli_damaged_shard_one_line(trained, make_dataset, tmp_path, fmt):
     """A shard that is not Parquet/HDF5 (e.g. truncated by a copy) is bad input, not a pyarrow/h5py traceback: its
     checksum says so first, and with --no-verify the reader does."""
+    from slgcm.errors import DatasetError
+
     root = make_dataset("damaged", fmt=fmt)
     shard = read_manifest(root).split_shards("eval")[0].path
     shard.write_bytes(b"not a shard" * 100)
-    for prog, extra in (("slgcm-export", ["--out", str(tmp_path / "a.h5")]), ("slgcm-eval", ["--out", str(tmp_path)])):
-        for verify, msg in (([], "expected sha256"), (["--no-verify"], "expected a readable shard")):
-            p = subprocess.run([str(BIN / prog), str(trained), "--data", str(root), *extra, *verify],
-                               capture_output=True, text=True, cwd=tmp_path)
-            assert p.returncode == 2, p.stderr
-            assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0, p.stderr
-            assert msg in p.stderr and shard.name in p.stderr
+    for verify, msg in ((True, "expected sha256"), (False, "expected a readable shard")):
+        for run, args in ((export_activations, (trained, root, tmp_path / "a.h5")), (evaluate, (trained, root))):
+            with pytest.raises(DatasetError, match=msg) as err:
+                run(*args, verify=verify)
+            assert shard.name in str(err.value)
+    assert [f.name for f in tmp_path.iterdir()] == ["damaged"]  # nothing written beside the dataset
+    # through the tools, each check once per format (every tool start costs seconds): one line, exit status 2
+    prog, extra, verify, msg = {
+        "parquet": ("slgcm-export", ["--out", str(tmp_path / "a.h5")], [], "expected sha256"),
+        "h5": ("slgcm-eval", ["--out", str(tmp_path)], ["--no-verify"], "expected a readable shard"),
+    }[fmt]
+    p = subprocess.run([str(BIN / prog), str(trained), "--data", str(root), *extra, *verify],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0, p.stderr
+    assert msg in p.stderr and shard.name in p.stderr
 
 
 @pytest.mark.parametrize("kw,msg", [(dict(dt=0.05), "training step dt"),
