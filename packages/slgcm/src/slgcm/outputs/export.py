@@ -217,7 +217,7 @@ def check_compatible(loaded: Loaded, manifest: Manifest) -> None:
 #: How far (m) a position may lie outside the training free area before it counts as outside: float32 rounding and
 #: foreign writers' margins (trajgen's robot keeps its clearance from every wall, so its positions lie well inside).
 OUTSIDE_TOLERANCE_M = 0.01
-#: Steps compared at most with the training speeds by :func:`check_data`: the first ones (16 MB each of |v| and |ω|).
+#: Steps compared at most with the training speeds by :func:`check_data`: the first ones (32 MB each of float64 |v| and |ω|).
 SPEED_SAMPLE_STEPS = 4_000_000
 
 
