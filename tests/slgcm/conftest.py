@@ -132,6 +132,12 @@ def dataset_h5(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def parquet_table():
+    """The Parquet table of a dict of (n, ...) arrays in the layout of datasets/FORMAT.md (fixed-size lists)."""
+    return _parquet_table
+
+
+@pytest.fixture(scope="session")
 def dataset_writer():
     """:func:`write_dataset` itself, for fixtures of any scope."""
     return write_dataset

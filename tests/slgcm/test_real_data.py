@@ -19,7 +19,6 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import torch
@@ -38,47 +37,41 @@ def _shape(manifest, name):
     return tuple(manifest.T if d == "T" else int(d) for d in manifest.fields[name]["shape"])
 
 
-def _table(arrays):
-    cols = {}
-    for name, arr in arrays.items():
-        flat = pa.array(np.ascontiguousarray(arr).reshape(-1))
-        for d in reversed(arr.shape[1:]):
-            flat = pa.FixedSizeListArray.from_arrays(flat, d)
-        cols[name] = flat
-    return pa.table(cols)
+@pytest.fixture
+def imported(parquet_table):
+    def make(root, *, scale=1.0, margin=0.05):
+        """Rewrite a fixture dataset as ``trajgen import`` writes one: no ``action``/``cmd_ang`` (listed in
+        ``absent_fields``), ``backend`` "import", a ``source`` block, the arena the positions' bounding box plus
+        ``margin`` with its geometry (schema 1). ``scale`` multiplies every position and forward speed (the path
+        scaled about the origin: same headings and turns, ``scale`` times the speed), checksums rewritten."""
+        root = Path(root)
+        m = read_manifest(root)
+        keep = [f for f in m.fields if f not in ("action", "cmd_ang")]
+        lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+        raw = json.loads((root / "manifest.json").read_text())
+        for entry, shard in zip(raw["shards"], m.shards, strict=True):
+            a = read_shard(m, shard, keep, verify=False)
+            for k in ("init_pos", "target_pos", "lin_vel"):
+                a[k] = (a[k] * scale).astype(np.float32)
+            a["ego_vel"][..., 0] = a["lin_vel"]
+            xy = np.concatenate([a["init_pos"], a["target_pos"].reshape(-1, 2)])
+            lo, hi = np.minimum(lo, xy.min(0)), np.maximum(hi, xy.max(0))
+            pq.write_table(parquet_table(a), shard.path, compression="zstd")
+            entry["sha256"] = hashlib.sha256(shard.path.read_bytes()).hexdigest()
+            entry["bytes"] = shard.path.stat().st_size
+        (x0, y0), (x1, y1) = lo - margin, hi + margin
+        box = [[float(x0), float(y0)], [float(x1), float(y0)], [float(x1), float(y1)], [float(x0), float(y1)]]
+        raw.update(backend="import", source=SOURCE, absent_fields=["action", "cmd_ang"],
+                   fields={k: raw["fields"][k] for k in keep},
+                   arena={"side_m": float(max(x1 - x0, y1 - y0)), "xmin": float(x0), "xmax": float(x1),
+                          "ymin": float(y0), "ymax": float(y1)},
+                   geometry={"version": 1, "shape": "rectangle", "extent_m": [[float(x0), float(x1)], [float(y0), float(y1)]],
+                             "boundary_m": box, "holes_m": [], "walls_m": [[box[i], box[(i + 1) % 4]] for i in range(4)],
+                             "clearance_m": 0.0})
+        (root / "manifest.json").write_text(json.dumps(raw, indent=1))
+        return root
 
-
-def imported(root, *, scale=1.0, margin=0.05):
-    """Rewrite a fixture dataset as ``trajgen import`` writes one: no ``action``/``cmd_ang`` (listed in
-    ``absent_fields``), ``backend`` "import", a ``source`` block, the arena the positions' bounding box plus
-    ``margin`` with its geometry (schema 1). ``scale`` multiplies every position and forward speed (the path
-    scaled about the origin: same headings and turns, ``scale`` times the speed), checksums rewritten."""
-    root = Path(root)
-    m = read_manifest(root)
-    keep = [f for f in m.fields if f not in ("action", "cmd_ang")]
-    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
-    raw = json.loads((root / "manifest.json").read_text())
-    for entry, shard in zip(raw["shards"], m.shards, strict=True):
-        a = read_shard(m, shard, keep, verify=False)
-        for k in ("init_pos", "target_pos", "lin_vel"):
-            a[k] = (a[k] * scale).astype(np.float32)
-        a["ego_vel"][..., 0] = a["lin_vel"]
-        xy = np.concatenate([a["init_pos"], a["target_pos"].reshape(-1, 2)])
-        lo, hi = np.minimum(lo, xy.min(0)), np.maximum(hi, xy.max(0))
-        pq.write_table(_table(a), shard.path, compression="zstd")
-        entry["sha256"] = hashlib.sha256(shard.path.read_bytes()).hexdigest()
-        entry["bytes"] = shard.path.stat().st_size
-    (x0, y0), (x1, y1) = lo - margin, hi + margin
-    box = [[float(x0), float(y0)], [float(x1), float(y0)], [float(x1), float(y1)], [float(x0), float(y1)]]
-    raw.update(backend="import", source=SOURCE, absent_fields=["action", "cmd_ang"],
-               fields={k: raw["fields"][k] for k in keep},
-               arena={"side_m": float(max(x1 - x0, y1 - y0)), "xmin": float(x0), "xmax": float(x1),
-                      "ymin": float(y0), "ymax": float(y1)},
-               geometry={"version": 1, "shape": "rectangle", "extent_m": [[float(x0), float(x1)], [float(y0), float(y1)]],
-                         "boundary_m": box, "holes_m": [], "walls_m": [[box[i], box[(i + 1) % 4]] for i in range(4)],
-                         "clearance_m": 0.0})
-    (root / "manifest.json").write_text(json.dumps(raw, indent=1))
-    return root
+    return make
 
 
 def positions(root, split="eval"):
@@ -103,7 +96,7 @@ def data_warnings(fn, *args, **kw):
 
 # --- another arena: inside accepted, outside refused or allowed ------------------------------------------------------
 
-def test_an_imported_dataset_without_action_evaluates_exports_and_scores(trained, make_dataset, tmp_path):
+def test_an_imported_dataset_without_action_evaluates_exports_and_scores(imported, trained, make_dataset, tmp_path):
     """Walks over a 1.2 m square, imported: another arena ([-0.64, 0.64]²) whose positions lie in the 2 m training
     square. No action/cmd_ang fields, the manifest's new keys read; the export records the source and 0 outside,
     and gridstats scores it from the file."""
@@ -136,7 +129,7 @@ def test_an_imported_dataset_without_action_evaluates_exports_and_scores(trained
     assert p.returncode == 0 and "warning" not in p.stderr, p.stderr
 
 
-def test_positions_outside_are_one_line_naming_both_extents_or_allowed_with_their_fraction(trained, make_dataset,
+def test_positions_outside_are_one_line_naming_both_extents_or_allowed_with_their_fraction(imported, trained, make_dataset,
                                                                                               tmp_path):
     """Walks over a 3 m square, imported: many positions beyond the 2 m training square."""
     root = imported(make_dataset("big", side=3.0))
@@ -173,7 +166,7 @@ def test_positions_outside_are_one_line_naming_both_extents_or_allowed_with_thei
     assert (tmp_path / "ev" / "decoding_error.csv").is_file()
 
 
-def test_a_few_positions_just_past_the_training_wall_are_within_the_tolerance(trained, make_dataset, tmp_path):
+def test_a_few_positions_just_past_the_training_wall_are_within_the_tolerance(imported, trained, make_dataset, tmp_path):
     """Walks to ±0.98 m scaled by 1.03: up to 1.009 m, within the 1 cm tolerance of the 1 m walls."""
     root = imported(make_dataset("edge"), scale=1.03)
     assert 1.0 < np.abs(positions(root)).max() <= 1.01
@@ -196,7 +189,7 @@ def test_the_checkpoint_records_the_training_speeds(trained, dataset_parquet):
     assert 0.4 < rec["lin_vel_abs"]["p50"] < 0.6  # the fixture walks' 0.5 m/s
 
 
-def test_doubled_speeds_warn_and_the_training_data_do_not(trained, dataset_parquet, make_dataset, tmp_path):
+def test_doubled_speeds_warn_and_the_training_data_do_not(imported, trained, dataset_parquet, make_dataset, tmp_path):
     """Walks over a 1 m square scaled by 2 (inside the 2 m training square): twice the speed, the same turns."""
     result, seen = data_warnings(evaluate, trained, dataset_parquet)
     assert seen == []

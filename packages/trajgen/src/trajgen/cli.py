@@ -9,7 +9,7 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, NoReturn
+from typing import Annotated, Any, NoReturn
 
 import typer
 from typer.exceptions import TyperException
@@ -17,10 +17,7 @@ from typer.exceptions import TyperException
 from trajgen.config import GenerationConfig, from_dict, replace_path
 from trajgen.errors import ConfigError, DatasetError, Interrupted, TrajgenError
 from trajgen.importing.command import IMPORT_EPILOG_INVALID, IMPORT_HELP, make_import_command
-
-if TYPE_CHECKING:  # rich is imported when a progress bar is shown, not for --help
-    from rich.console import Console
-    from rich.progress import Progress, TaskID
+from trajgen.progress import progress_bar, stderr_console
 
 _INTERRUPTED = "130 / 143 interrupted by SIGINT / SIGTERM (rerun the same command to resume)"
 
@@ -155,28 +152,6 @@ def _with_arena(cfg: GenerationConfig, arena_file: Path | None, shape: str | Non
     return replace_path(cfg, "env.arena", arena)
 
 
-def _progress(description: str) -> Progress:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    return Progress(
-        TextColumn(description),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("trajectories"),
-        TextColumn("{task.fields[rate]:>8.1f}/s"),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
-        transient=False,
-        console=_stderr_console(),
-    )
-
-
-def _stderr_console() -> Console:
-    from rich.console import Console
-
-    return Console(stderr=True)
-
-
 @app.command(
     epilog=_exit_status(
         "the folder is locked by another writer, the disk is full, a worker process died, an I/O error",
@@ -265,36 +240,11 @@ def generate(
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive integer, got {workers}")
     t0 = time.perf_counter()
-    bar: Progress | None = None
-    task: TaskID | None = None
-
-    def on_progress(done: int, total: int) -> None:
-        nonlocal bar, task
-        # the bar and its task start together, once the folder is locked and checked: a refusal is one line alone
-        if bar is None or task is None:
-            bar = _progress(f"{cfg.env.backend} → {out}")
-            bar.start()
-            task = bar.add_task("gen", total=total, rate=0.0)
-        elapsed = time.perf_counter() - t0
-        bar.update(task, completed=done, total=total, rate=done / elapsed if elapsed > 0 else 0.0)
-
-    try:
-        result = run(
-            cfg, out, workers=workers, shard_range=shard_range, on_progress=None if quiet else on_progress, name=name
-        )
-    except BaseException:
-        if bar is not None:  # the error line alone, not a half-finished bar above it
-            if bar.console.is_terminal:
-                bar.live.transient = True  # erased on stop (quiet would leave the cursor hidden)
-            else:
-                bar.console.quiet = True  # a log: the bar would be printed once, on stop
-        raise
-    finally:
-        if bar is not None:
-            bar.stop()
+    with progress_bar(f"{cfg.env.backend} → {out}", quiet=quiet) as on_progress:
+        result = run(cfg, out, workers=workers, shard_range=shard_range, on_progress=on_progress, name=name)
     elapsed = time.perf_counter() - t0
     made = result["made"] * cfg.per_shard
-    err = _stderr_console()
+    err = stderr_console()
     for note in result["notes"]:
         err.print(f"trajgen: note: {note}", highlight=False, soft_wrap=True)
     err.print(
@@ -311,7 +261,7 @@ def generate(
 # registered here, after the helpers it takes, so that the command's module imports nothing of this one
 app.command("import", help=IMPORT_HELP, epilog=_exit_status(
     "the folder is locked by another writer, the disk is full, an I/O error", IMPORT_EPILOG_INVALID,
-))(make_import_command(progress=_progress, console=_stderr_console, read_arena_file=read_arena_file))
+))(make_import_command(read_arena_file=read_arena_file))
 
 
 @app.command(

@@ -1,7 +1,7 @@
 """The ``trajgen import`` command: its options, its help, and its lines in ``trajgen info``.
 
-Built by :func:`make_import_command` from the CLI's progress bar and console and its arena-file reader, so that
-this module imports nothing of :mod:`trajgen.cli` (and nothing heavy before the command runs).
+Built by :func:`make_import_command` from the CLI's arena-file reader, so that this module imports nothing of
+:mod:`trajgen.cli` (and nothing heavy before the command runs).
 """
 
 from __future__ import annotations
@@ -9,12 +9,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import Annotated
 
 import typer
 
-if TYPE_CHECKING:
-    from rich.progress import Progress, TaskID
+from trajgen.progress import progress_bar, stderr_console
 
 IMPORT_HELP = """Import a recorded path (a ROS bag, or a TUM, KITTI, CSV or .npz pose log) as a dataset of windows in the format of datasets/FORMAT.md, so that slgcm and gridstats run on it unchanged.
 
@@ -43,10 +42,9 @@ IMPORT_EPILOG_INVALID = (
 )
 
 
-def make_import_command(*, progress: Callable[[str], Any], console: Callable[[], Any],
-                        read_arena_file: Callable[[Path], dict]) -> Callable[..., None]:
-    """The typer command function of ``trajgen import``, using the CLI's ``progress(description)`` bar,
-    ``console()`` (stderr) and ``read_arena_file``."""
+def make_import_command(*, read_arena_file: Callable[[Path], dict]) -> Callable[..., None]:
+    """The typer command function of ``trajgen import``, reading ``--arena-file`` with the CLI's
+    ``read_arena_file``."""
 
     def import_command(
         source: Annotated[Path, typer.Argument(help="The log: a .bag file or ROS 2 bag folder, a TUM, KITTI, CSV or .npz file.")],
@@ -94,34 +92,12 @@ def make_import_command(*, progress: Callable[[str], Any], console: Callable[[],
             margin_m=margin, train_fraction=train_fraction, per_shard=per_shard,
             format="hdf5" if format == "h5" else format, name=name or "", licence=licence)
         t0 = time.perf_counter()
-        bar: Progress | None = None
-        task: TaskID | None = None
-
-        def on_progress(done: int, total: int) -> None:
-            nonlocal bar, task
-            if bar is None or task is None:
-                bar = progress(f"import → {out}")
-                bar.start()
-                task = bar.add_task("import", total=total, rate=0.0)
-            elapsed = time.perf_counter() - t0
-            bar.update(task, completed=done, total=total, rate=done / elapsed if elapsed > 0 else 0.0)
-
-        try:
-            result = import_log(source, out, opts, on_progress=None if quiet else on_progress)
-        except BaseException:
-            if bar is not None:
-                if bar.console.is_terminal:
-                    bar.live.transient = True
-                else:
-                    bar.console.quiet = True
-            raise
-        finally:
-            if bar is not None:
-                bar.stop()
+        with progress_bar(f"import → {out}", quiet=quiet) as on_progress:
+            result = import_log(source, out, opts, on_progress=on_progress)
         m = result["manifest"]
         src = m["source"]
         n = sum(s["n_trajectories"] for s in m["splits"].values())
-        console().print(
+        stderr_console().print(
             f"imported {src['n_poses']} poses ({src['duration_s']:.1f} s, {src['n_stretches']} stretch(es)) as {n} "
             f"windows of {m['T']} x {m['dt']} s: made {result['made']} shard(s), kept {result['kept']}, in "
             f"{time.perf_counter() - t0:.1f} s", highlight=False, soft_wrap=True)
