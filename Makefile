@@ -19,18 +19,19 @@ help:
 	@echo "make reproduce - the full study at paper scale (datasets of 100k trajectories; paper and fast presets)"
 	@echo "make test   - set up and run the whole test suite (the fault-injection tests included)"
 	@echo "make faults - only the fault-injection tests (docs/faults.md)"
-	@echo "make setup  - create .venv with the three packages (editable) and the test tools"
+	@echo "make setup  - create .venv with the four packages (editable) and the test tools"
 	@echo "make lint   - ruff and mypy"
-	@echo "make typecheck - mypy over the three packages (part of make test)"
+	@echo "make typecheck - mypy over the four packages (part of make test)"
 	@echo "make bench  - run the benchmark scripts in bench/"
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml constraints.txt packages/trajgen/pyproject.toml packages/slgcm/pyproject.toml packages/gridstats/pyproject.toml
+$(STAMP): pyproject.toml constraints.txt packages/trajgen/pyproject.toml packages/slgcm/pyproject.toml packages/gridstats/pyproject.toml \
+		packages/gridnav/pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@$(PY) -m pip install -q --disable-pip-version-check --upgrade "pip>=25.1"
 	$(PY) -m pip install -q --disable-pip-version-check -c constraints.txt \
-		-e packages/trajgen -e "packages/slgcm[sweeps]" -e packages/gridstats --group dev
+		-e packages/trajgen -e "packages/slgcm[sweeps]" -e packages/gridstats -e packages/gridnav --group dev
 	@touch $@
 
 test: setup typecheck

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("trajgen", "slgcm", "gridstats")
+PACKAGES = ("trajgen", "slgcm", "gridstats", "gridnav")
 
 
 def module_files(src: Path, package: str) -> dict[str, Path]:

@@ -65,7 +65,8 @@ def _fail(prog: str, exc: Exception, out: Path | None = None) -> None:
 @export_app.command(epilog=EXIT_STATUS)
 def export(
     ckpt: Annotated[Path, typer.Argument(help="checkpoint written by slgcm-train (e.g. checkpoints/last.ckpt)")],
-    data: Annotated[Path, typer.Option("--data", help="dataset directory (datasets/FORMAT.md)")],
+    data: Annotated[Path | None, typer.Option(
+        "--data", help="dataset directory (datasets/FORMAT.md); may be left out with --step-function")] = None,
     out: Annotated[Path, typer.Option("--out", help="output file: .h5, .npz or .parquet")] = Path("acts.h5"),
     split: Annotated[str, typer.Option("--split", help="dataset split")] = "eval",
     batch_size: Annotated[int, typer.Option("--batch-size", help="trajectories per forward pass")] = 500,
@@ -86,11 +87,22 @@ def export(
         "--untrained", help="export the network before training instead: the same architecture and seed, weights "
         "drawn afresh (the untrained-network null for settings such as --window-steps)")] = False,
     allow_outside: Annotated[bool, ALLOW_OUTSIDE] = False,
+    step_function: Annotated[Path | None, typer.Option(
+        "--step-function", help="also (without --data: only) write the network as a TorchScript step function "
+        "with its cell centres inside, for running it online (docs/step-function.md)")] = None,
 ) -> None:
     """Write linear-layer and LSTM activations, true and decoded poses per step (docs/activations.md)."""
     from slgcm.outputs.export import export_activations
+    from slgcm.outputs.step_function import write_step_function
 
+    if data is None and step_function is None:
+        _fail("slgcm-export", ConfigError("expected --data DIR (a dataset to export activations over) or "
+                                          "--step-function OUT.pt, got neither"))
     try:
+        if step_function is not None:
+            print(write_step_function(ckpt, step_function, untrained_network=untrained_network))
+        if data is None:
+            return
         with _warning_lines("slgcm-export"):
             path = export_activations(ckpt, data, out, split=split, batch_size=batch_size,
                                       max_trajectories=max_trajectories, target_null=target_null,
