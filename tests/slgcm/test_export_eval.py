@@ -119,6 +119,36 @@ def test_cli_export_and_eval(trained, dataset_h5, tmp_path):
     assert "training curves:" in p.stdout
 
 
+def test_cli_step_function_beside_an_export_steps_as_the_export(trained, dataset_parquet, tmp_path):
+    """--step-function with --data writes both; stepping the TorchScript module over an eval trajectory's
+    velocities gives the exported activations and decoded poses (docs/step-function.md)."""
+    p = subprocess.run([str(BIN / "slgcm-export"), str(trained), "--data", str(dataset_parquet), "--out",
+                        str(tmp_path / "acts.npz"), "--step-function", str(tmp_path / "step.pt")],
+                       capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == [str(tmp_path / "step.pt"), str(tmp_path / "acts.npz")]
+    acts = _read(tmp_path / "acts.npz")
+    extra = {"meta.json": ""}
+    step = torch.jit.load(str(tmp_path / "step.pt"), _extra_files=extra)
+    meta = json.loads(extra["meta.json"])
+    assert (meta["format"], meta["version"], meta["velocity_input"], meta["dt"]) == (
+        "slgcm-step-function", 1, "egocentric", 0.1)
+    np.testing.assert_allclose(meta["place_cell_centres"], acts["place_cell_centres"], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(meta["hd_directions"], acts["hd_directions"], rtol=0, atol=1e-7)
+    manifest = read_manifest(dataset_parquet)
+    from slgcm.outputs.export import iter_split
+
+    block = next(iter_split(manifest, "eval", block_rows=2, max_trajectories=2))
+    for i in range(2):
+        h, c = step.initial_state(torch.as_tensor(block["init_pos"][i : i + 1]),
+                                  torch.as_tensor(block["init_hd"][i : i + 1]))
+        for t, x in enumerate(block["ego_vel"][i]):
+            h, c, g, pos, hd = step.step(h, c, torch.as_tensor(x[None]))
+            np.testing.assert_allclose(g[0].numpy(), acts["activations"][i, t], rtol=0, atol=1e-6)
+            np.testing.assert_allclose(pos[0].numpy(), acts["decoded_positions"][i, t], rtol=0, atol=1e-6)
+            assert abs(math.remainder(float(hd[0]) - float(acts["decoded_headings"][i, t]), 2 * math.pi)) < 1e-5
+
+
 @pytest.mark.parametrize("args,msg", [
     (["missing.ckpt", "--data", "."], "expected a checkpoint file"),
     (["{ckpt}", "--data", "{tmp}/nodata"], "expected a dataset directory"),

@@ -1,0 +1,79 @@
+"""Bad step files and environment ids: one line, exit 2 at the command line, a typed error in Python."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from gridnav import EnvError, StepFileError, load_step_function, make_env
+
+BIN = Path(sys.executable).parent
+
+
+class _Tiny(torch.nn.Module):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x
+
+
+def _with_header(path, header):
+    torch.jit.save(torch.jit.script(_Tiny()), str(path), _extra_files={"meta.json": json.dumps(header)})
+    return path
+
+
+@pytest.fixture
+def bad_files(tmp_path, step_file):
+    extra = {"meta.json": ""}
+    torch.jit.load(str(step_file), _extra_files=extra)
+    good = json.loads(extra["meta.json"])
+    (tmp_path / "junk.pt").write_bytes(b"not a zip archive at all")
+    torch.jit.save(torch.jit.script(_Tiny()), str(tmp_path / "headerless.pt"))
+    return {
+        "version": (_with_header(tmp_path / "v2.pt", dict(good, version=2)), "expected step-function format version 1, got 2"),
+        "format": (_with_header(tmp_path / "other.pt", dict(good, format="other")), "expected a step-function file"),
+        "junk": (tmp_path / "junk.pt", "expected a TorchScript step-function file, got one torch cannot load"),
+        "headerless": (tmp_path / "headerless.pt", "expected a TorchScript file with a meta.json header"),
+        "missing": (tmp_path / "nothing.pt", "expected a step-function file, got nothing"),
+        "folder": (tmp_path, "expected a step-function file, got a folder"),
+        "incomplete": (_with_header(tmp_path / "short.pt", {"format": "slgcm-step-function", "version": 1}),
+                       "expected a complete step-function header"),
+    }
+
+
+CLI_CASES = ("version", "junk")
+
+
+@pytest.mark.parametrize("case", ["version", "format", "junk", "headerless", "missing", "folder", "incomplete"])
+def test_a_bad_step_file_is_one_line_and_exit_2(bad_files, case):
+    path, msg = bad_files[case]
+    with pytest.raises(StepFileError, match=msg):
+        load_step_function(path)
+    if case not in CLI_CASES:  # a process each costs 2 s of imports: the CLI on two of them
+        return
+    p = subprocess.run([str(BIN / "gridnav"), "info", str(path)], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0
+    assert p.stderr.startswith("gridnav: error: expected") and msg in p.stderr
+
+
+def test_info_prints_the_header(step_file):
+    p = subprocess.run([str(BIN / "gridnav"), "info", str(step_file)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "step function v1, egocentric input (3), LSTM 16, linear layer 32" in p.stdout
+    assert "dt 0.1 s" in p.stdout and "seed 7, step 20" in p.stdout
+
+
+@pytest.mark.parametrize("env_id", ["trajgen/NoSuchArena-v0", "nosuchmodule:trajgen/HuskySquare-v0"])
+def test_an_unregistered_environment_id_is_a_typed_error(env_id):
+    with pytest.raises(EnvError, match=f"expected a registered Gymnasium environment id, got '{env_id}'"):
+        make_env(env_id)
+
+
+def test_slgcm_export_without_data_or_step_function_is_exit_2(checkpoint, tmp_path):
+    p = subprocess.run([str(BIN / "slgcm-export"), str(checkpoint)], capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 2 and p.stderr.strip().count("\n") == 0
+    assert "expected --data DIR" in p.stderr and "--step-function OUT.pt, got neither" in p.stderr
