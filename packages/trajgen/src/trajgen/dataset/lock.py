@@ -228,8 +228,8 @@ def file_lock(path: Path, *, wait: bool) -> Iterator[bool | None]:
     if fd is None:
         yield False
         return
-    _record(fd, "exclusive", None, truncate=True)
     try:
+        _record(fd, "exclusive", None, truncate=True)  # inside: an interruption here must remove the file too
         yield True
     finally:
         try:

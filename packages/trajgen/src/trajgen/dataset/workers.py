@@ -49,6 +49,10 @@ _in_task = False
 
 
 def _on_sigterm(signum: int, frame: object) -> None:
+    # once only: a dead parent sends two (PR_SET_PDEATHSIG and the watchdog), and a second Interrupted raised inside
+    # the first one's finally blocks left a shard lock behind (seen under load); the watchdog's os._exit after
+    # GRACE_S still ends a worker whose clean-up hangs
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if _in_task:
         raise Interrupted(signum)  # unwinds through the atomic writes, which remove their temporary files
     os._exit(128 + signum)
