@@ -73,7 +73,14 @@ def test_an_unregistered_environment_id_is_a_typed_error(env_id):
         make_env(env_id)
 
 
-def test_slgcm_export_without_data_or_step_function_is_exit_2(checkpoint, tmp_path):
-    p = subprocess.run([str(BIN / "slgcm-export"), str(checkpoint)], capture_output=True, text=True, cwd=tmp_path)
-    assert p.returncode == 2 and p.stderr.strip().count("\n") == 0
-    assert "expected --data DIR" in p.stderr and "--step-function OUT.pt, got neither" in p.stderr
+@pytest.mark.parametrize("args,msg", [
+    ([], "expected --data DIR (a dataset to export activations over) or --step-function OUT.pt, got neither"),
+    (["--step-function", "{tmp}/no/step.pt"], "expected an existing directory for {tmp}/no/step.pt, got none"),
+    (["--step-function", "{tmp}/step.pt", "--data", "{tmp}/nodata"], "expected a dataset directory"),
+])
+def test_slgcm_export_bad_step_function_input_is_exit_2(checkpoint, tmp_path, args, msg):
+    args = [a.format(tmp=tmp_path) for a in args]
+    p = subprocess.run([str(BIN / "slgcm-export"), str(checkpoint), *args], capture_output=True, text=True,
+                       cwd=tmp_path)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0
+    assert msg.format(tmp=tmp_path) in p.stderr

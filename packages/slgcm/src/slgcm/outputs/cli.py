@@ -110,7 +110,7 @@ def export(
                                       window_steps=window_steps, untrained_network=untrained_network,
                                       allow_outside=allow_outside)
     except (SlgcmError, OSError) as exc:
-        _fail("slgcm-export", exc, out)
+        _fail("slgcm-export", exc, out if data is not None else step_function)
     print(path)
 
 

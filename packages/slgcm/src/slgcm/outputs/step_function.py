@@ -217,6 +217,13 @@ def write_step_function(ckpt: str | Path | Loaded, out: str | Path, *, untrained
     Returns
     -------
     pathlib.Path
+
+    Raises
+    ------
+    ConfigError
+        For a missing output folder, or a checkpoint without its training dt.
+    OSError
+        When the file cannot be written (slgcm-export: exit 1).
     """
     from slgcm.outputs.export import untrained
 
@@ -226,6 +233,13 @@ def write_step_function(ckpt: str | Path | Loaded, out: str | Path, *, untrained
     meta = step_function_meta(loaded)
     module = torch.jit.script(StepFunction(loaded).eval())
     out = Path(out)
+    if not out.parent.is_dir():
+        got = "a file" if out.parent.exists() else "none"
+        raise ConfigError(f"expected an existing directory for {out}, got {got} at {out.parent}; create the "
+                          "directory first or choose another --step-function path")
     with atomic_path(out) as tmp:
-        torch.jit.save(module, str(tmp), _extra_files={"meta.json": json.dumps(meta, sort_keys=True)})
+        try:
+            torch.jit.save(module, str(tmp), _extra_files={"meta.json": json.dumps(meta, sort_keys=True)})
+        except RuntimeError as exc:  # torch reports a failed write (permissions, a full disk) as RuntimeError
+            raise OSError(f"could not write {out}: {str(exc).strip().splitlines()[0] if str(exc) else exc}") from None
     return out
