@@ -1,7 +1,24 @@
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from trajgen.config import EnvConfig, GenerationConfig
+
+
+def _register_import_helpers() -> None:
+    """Make ``import _import_helpers`` work in the import tests (tests/trajgen is not a package, and the suite runs
+    with --import-mode=importlib, so the folder is not on sys.path)."""
+    spec = importlib.util.spec_from_file_location("_import_helpers", Path(__file__).with_name("_import_helpers.py"))
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["_import_helpers"] = module
+    spec.loader.exec_module(module)
+
+
+_register_import_helpers()
 
 
 @pytest.fixture

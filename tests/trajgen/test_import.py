@@ -4,23 +4,12 @@ identities, gaps, the split by block, resume and refusal, and bad input (one lin
 import hashlib
 import json
 
+import _import_helpers as H  # registered by tests/trajgen/conftest.py: this folder is not a package
 import numpy as np
 import pytest
 
 from trajgen.dataset.manifest import validate
 
-
-def _helpers():
-    """The helpers shared with test_import_rosbag.py (tests/trajgen is not a package)."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location("_import_helpers", Path(__file__).with_name("_import_helpers.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-H = _helpers()
 R, V, W, EPOCH = H.R, H.V, H.W, H.EPOCH
 cli, circle, write_tum, jittered, shards, wrap, start_steps = (
     H.cli, H.circle, H.write_tum, H.jittered, H.shards, H.wrap, H.start_steps)

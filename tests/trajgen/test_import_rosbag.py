@@ -3,21 +3,10 @@ Odometry with and without twist, PoseStamped, tf; the odom_* fields; missing top
 
 import sys
 
+import _import_helpers as H  # registered by tests/trajgen/conftest.py: this folder is not a package
 import numpy as np
 import pytest
 
-
-def _helpers():
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location("_import_helpers", Path(__file__).with_name("_import_helpers.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-H = _helpers()
 R, W, check_identities, circle, cli, finals, shards, wrap = (
     H.R, H.W, H.check_identities, H.circle, H.cli, H.finals, H.shards, H.wrap)
 
