@@ -78,6 +78,22 @@ def ego_velocity(
     return out
 
 
+def pose_fields(pos: np.ndarray, hd: np.ndarray, dt: float) -> dict[str, np.ndarray]:
+    """The fields of datasets/FORMAT.md that poses alone give: ``init_pos``, ``init_hd``, ``target_pos``,
+    ``target_hd``, ``lin_vel``, ``ang_vel`` and ``ego_vel`` (float32), from poses ``pos`` (n, T+1, 2) m and ``hd``
+    (n, T+1) rad at steps of ``dt`` s: the simulated trajectories' and the imported windows'."""
+    lin_vel, ang_vel = step_velocities(pos, hd, dt)
+    return {
+        "init_pos": pos[:, 0].astype(np.float32),
+        "init_hd": heading32(hd[:, 0]),
+        "target_pos": pos[:, 1:].astype(np.float32),
+        "target_hd": heading32(hd[:, 1:]),
+        "lin_vel": lin_vel.astype(np.float32),
+        "ang_vel": ang_vel.astype(np.float32),
+        "ego_vel": ego_velocity(lin_vel, ang_vel, dt),
+    }
+
+
 def noisy_velocities(lin_vel: F, ang_vel: F, z_lin: F, z_ang: F, noise: NoiseConfig) -> tuple[F, F]:
     """The reported forward speed and yaw rate: the true ones plus ``z · (rel·|true value| + floor)``.
 

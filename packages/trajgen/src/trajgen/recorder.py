@@ -16,7 +16,7 @@ from trajgen.arena import ArenaGeometry, start_box
 from trajgen.backends import Backend
 from trajgen.config import EnvConfig, action_to_cmd_ang
 from trajgen.kinematic import KinematicHusky
-from trajgen.odometry import STRAIGHT, LatencyQueue, ego_velocity, heading32, odometry_fields, step_velocities
+from trajgen.odometry import STRAIGHT, LatencyQueue, odometry_fields, pose_fields, step_velocities
 from trajgen.policy import WallAvoidingRandomPolicy
 
 #: What :func:`record_stepwise` asks for the actions (n,) of a step: ``policy(pos (n, 2), hd (n,), proposals
@@ -175,22 +175,13 @@ def trajectory_fields(
     ``applied`` (n, T), the actions after latency, is needed with ``config.noise.latency_steps``; ``noise``
     (n, T, 2), the standard normals of the odometry noise, with ``config.noise.enabled``.
     """
-    dt = config.dt_s
-    lin_vel, ang_vel = step_velocities(pos, hd, dt)
-    out = {
-        "init_pos": pos[:, 0].astype(np.float32),
-        "init_hd": heading32(hd[:, 0]),
-        "target_pos": pos[:, 1:].astype(np.float32),
-        "target_hd": heading32(hd[:, 1:]),
-        "lin_vel": lin_vel.astype(np.float32),
-        "ang_vel": ang_vel.astype(np.float32),
-        "ego_vel": ego_velocity(lin_vel, ang_vel, dt),
-        "action": actions.astype(np.int8),
-        "cmd_ang": action_to_cmd_ang(actions).astype(np.float32),
-    }
+    out = pose_fields(pos, hd, config.dt_s)
+    out.update(action=actions.astype(np.int8), cmd_ang=action_to_cmd_ang(actions).astype(np.float32))
     if config.noise.enabled:
         if noise is None:
             raise ValueError("trajectory_fields: config.noise.enabled needs the noise draws (n, T, 2)")
+        # the float64 velocities, not pose_fields' float32 ones: the odometry integrates the unrounded values
+        lin_vel, ang_vel = step_velocities(pos, hd, config.dt_s)
         out.update(odometry_fields(pos[:, 0], hd[:, 0], lin_vel, ang_vel, noise, config))
     if config.noise.latency_steps:
         if applied is None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from trajgen.dataset.schema import CORE_FIELDS, NOISE_FIELDS
-from trajgen.odometry import ego_velocity, heading32, step_velocities, wrap_angle
+from trajgen.odometry import pose_fields, wrap_angle
 
 #: Fields a log cannot give.
 ABSENT_FIELDS = ("action", "cmd_ang")
@@ -52,26 +52,11 @@ def window_fields(pos: np.ndarray, hd: np.ndarray, dt: float, *, first_id: int =
     the step; ``ang_vel = wrap(Δhd)/dt``; ``ego_vel = [lin_vel, sin(ang_vel·dt), cos(ang_vel·dt)]``; the same for
     the ``odom_*`` fields from ``odom_pos``/``odom_hd`` (aligned first, :func:`align_odometry`).
     """
-    n = len(pos)
-    lin, ang = step_velocities(pos, hd, dt)
-    out: dict[str, np.ndarray] = {
-        "traj_id": np.arange(first_id, first_id + n, dtype=np.int64),
-        "init_pos": pos[:, 0].astype(np.float32),
-        "init_hd": heading32(hd[:, 0]),
-        "target_pos": pos[:, 1:].astype(np.float32),
-        "target_hd": heading32(hd[:, 1:]),
-        "lin_vel": lin.astype(np.float32),
-        "ang_vel": ang.astype(np.float32),
-        "ego_vel": ego_velocity(lin, ang, dt),
-    }
+    out: dict[str, np.ndarray] = {"traj_id": np.arange(first_id, first_id + len(pos), dtype=np.int64)}
+    out.update(pose_fields(pos, hd, dt))
     if odom_pos is not None and odom_hd is not None:
-        opos, ohd = align_odometry(pos, hd, odom_pos, odom_hd)
-        olin, oang = step_velocities(opos, ohd, dt)
-        out.update({
-            "odom_pos": opos[:, 1:].astype(np.float32),
-            "odom_hd": heading32(ohd[:, 1:]),
-            "odom_lin_vel": olin.astype(np.float32),
-            "odom_ang_vel": oang.astype(np.float32),
-            "odom_ego_vel": ego_velocity(olin, oang, dt),
-        })
+        odom = pose_fields(*align_odometry(pos, hd, odom_pos, odom_hd), dt)
+        out.update({f"odom_{k}": odom[v] for k, v in (("pos", "target_pos"), ("hd", "target_hd"),
+                                                       ("lin_vel", "lin_vel"), ("ang_vel", "ang_vel"),
+                                                       ("ego_vel", "ego_vel"))})
     return out
