@@ -12,7 +12,7 @@ import numpy as np
 from slgcm.atomic import atomic_path, save_figure
 from slgcm.data.manifest import read_manifest
 from slgcm.errors import ConfigError
-from slgcm.outputs.export import check_compatible, check_data, iter_split, run_network
+from slgcm.outputs.export import check_data, iter_split, run_network
 from slgcm.training.build import Loaded, load_checkpoint
 
 __all__ = ["EvalResult", "evaluate", "write_table", "plot_errors"]
@@ -63,7 +63,6 @@ def evaluate(ckpt: str | Path | Loaded, data: str | Path, split: str = "eval", b
     """
     loaded = ckpt if isinstance(ckpt, Loaded) else load_checkpoint(ckpt)
     manifest = read_manifest(data)
-    check_compatible(loaded, manifest)
     if batch_size < 1:
         raise ConfigError(f"expected batch_size >= 1, got {batch_size}")
     if max_trajectories is not None and max_trajectories < 1:
