@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium
@@ -9,7 +11,8 @@ import numpy as np
 
 from gridnav.errors import EnvError
 
-__all__ = ["DEFAULT_ENV", "make_env", "ego_velocity", "observed_velocity"]
+__all__ = ["DEFAULT_ENV", "EnvSettings", "env_settings", "make_env", "ego_velocity", "observed_velocity",
+           "scaled_noise"]
 
 #: trajgen's square arena. The ``module:id`` form makes gymnasium import ``trajgen`` by name, which registers the
 #: id; gridnav's own code never imports it (tests/test_architecture.py).
@@ -52,3 +55,46 @@ def ego_velocity(lin_vel: float, yaw_rate: float, dt_s: float) -> np.ndarray:
     """The network's egocentric input (3,) float32, ``[v, sin(ω·dt), cos(ω·dt)]``, as trajgen records it."""
     turn = float(yaw_rate) * float(dt_s)
     return np.array([lin_vel, np.sin(turn), np.cos(turn)], dtype=np.float64).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """What gridnav reads from an environment's ``config`` (trajgen's ``EnvConfig``, a dataclass).
+
+    Attributes
+    ----------
+    dt_s : float
+        Control period (s).
+    speed_mps : float
+        Constant forward speed (m/s).
+    noise : dict
+        The odometry noise fields (``enabled``, the four standard deviations, ``latency_steps``).
+    extent : numpy.ndarray of shape (2, 2), metres
+        The arena's bounding box.
+    """
+
+    dt_s: float
+    speed_mps: float
+    noise: dict
+    extent: np.ndarray
+
+
+def env_settings(env: gymnasium.Env) -> EnvSettings:
+    """:class:`EnvSettings` of an environment made by :func:`make_env`; :class:`EnvError` if it has no such config."""
+    try:
+        config = env.unwrapped.config  # type: ignore[attr-defined]
+        return EnvSettings(float(config.dt_s), float(config.robot.forward_speed_mps),
+                           dataclasses.asdict(config.noise), np.asarray(config.arena.extent, dtype=np.float64))
+    except AttributeError as exc:
+        raise EnvError(f"expected a trajgen Husky environment (with config.dt_s, robot, noise and arena), got "
+                       f"{type(env.unwrapped).__name__} without {exc.name!r}; use a trajgen/Husky*-v0 id") from None
+
+
+def scaled_noise(default: dict, scale: float) -> dict:
+    """The noise config with every standard deviation (a key with ``std`` in its name) times ``scale``, enabled.
+
+    Scale 0 keeps the ``odom_`` observations (equal to the clean ones) so that every condition reads the same keys.
+    """
+    if not scale >= 0:
+        raise EnvError(f"expected a noise scale >= 0, got {scale}")
+    return {**default, "enabled": True, **{k: float(v) * scale for k, v in default.items() if "std" in k}}

@@ -1,4 +1,5 @@
-"""Goal vectors that need no training (issue 18, item 2: ``place``, ``oracle``, ``odometry``).
+"""Goal vectors (issue 18, item 2): the functions of the estimators that need no training (``place``, ``oracle``,
+``odometry``; ``untrained`` is ``place`` on the untrained network; ``readout`` is :mod:`gridnav.readout`).
 
 A goal vector is the displacement from where the robot is to the goal, (2,) or (..., 2) in metres, world frame.
 Each estimator is a pure function over arrays; the name in :data:`ESTIMATORS` is the one the results table uses.
@@ -11,10 +12,11 @@ import numpy as np
 from gridnav.errors import GridnavError
 from gridnav.params import DeadReckoning
 
-__all__ = ["ESTIMATORS", "place_vector", "oracle_vector", "dead_reckon", "odometry_vector", "vector_error"]
+__all__ = ["ESTIMATORS", "DeadReckoner", "place_vector", "oracle_vector", "dead_reckon", "odometry_vector",
+           "vector_error"]
 
-#: Estimators built so far (``readout`` and ``untrained`` follow: docs/gridnav.md).
-ESTIMATORS = ("place", "oracle", "odometry")
+#: The estimators, as the results table names them.
+ESTIMATORS = ("oracle", "odometry", "place", "readout", "untrained")
 
 
 def _xy(a, name: str) -> np.ndarray:
@@ -81,6 +83,26 @@ def dead_reckon(init_pos, init_hd, lin_vel, yaw_rate, params: DeadReckoning) -> 
     step = np.stack([np.cos(mid), np.sin(mid)], axis=-1) * (v * dt)[..., None]
     pos = p0[..., None, :] + np.cumsum(step, axis=-2)
     return pos, (hd + np.pi) % (2 * np.pi) - np.pi
+
+
+class DeadReckoner:
+    """:func:`dead_reckon` one step at a time (the ``odometry`` estimator online); ``pos`` (2,) m, ``hd`` rad."""
+
+    def __init__(self, position, heading: float, params: DeadReckoning):
+        self.pos = np.array(position, dtype=np.float64).reshape(2)
+        self.hd = float(heading)
+        self.dt_s = params.dt_s
+
+    def step(self, lin_vel: float, yaw_rate: float) -> None:
+        """Advance by one step of (noisy) forward speed (m/s) and yaw rate (rad/s)."""
+        mid = self.hd + yaw_rate * self.dt_s / 2
+        self.pos = self.pos + lin_vel * self.dt_s * np.array([np.cos(mid), np.sin(mid)])
+        self.hd = self.hd + yaw_rate * self.dt_s
+
+    def copy(self) -> DeadReckoner:
+        twin = DeadReckoner.__new__(DeadReckoner)
+        twin.pos, twin.hd, twin.dt_s = self.pos.copy(), self.hd, self.dt_s
+        return twin
 
 
 def odometry_vector(reckoned_now, reckoned_at_goal) -> np.ndarray:

@@ -105,6 +105,23 @@ class OnlineNetwork:
         self.steps += 1
         return Estimate(pos[0].numpy().astype(np.float64), float(hd[0]), g[0].numpy().copy())
 
+    def snapshot(self) -> tuple[torch.Tensor, torch.Tensor, int]:
+        """The state to come back to with :meth:`restore` (each homing run starts from the same outbound end)."""
+        if self._state is None:
+            raise GridnavError("expected reset(position, heading) first, got no state")
+        return self._state[0].clone(), self._state[1].clone(), self.steps
+
+    def restore(self, snapshot: tuple[torch.Tensor, torch.Tensor, int]) -> None:
+        """Go back to a :meth:`snapshot`."""
+        self._state = (snapshot[0].clone(), snapshot[1].clone())
+        self.steps = snapshot[2]
+
+    @torch.no_grad()
+    def decode(self, g) -> tuple[np.ndarray, float]:
+        """Position (2,) m and heading (rad) the network reads from a (possibly lesioned) grid code g (U,)."""
+        pos, hd = self.module.decode(torch.as_tensor(np.asarray(g, dtype=np.float32)).reshape(1, -1))
+        return pos[0].numpy().astype(np.float64), float(hd[0])
+
     @property
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """The LSTM state ``(h, c)``, each (hidden,), after the last step."""
