@@ -35,10 +35,19 @@ def slgcm_fixtures():
 
 
 @pytest.fixture(scope="session")
-def checkpoint(tmp_path_factory, slgcm_fixtures):
-    """A smoke network trained for 20 steps (seed 7) on a 2 m square at dt = 0.1 s: its last.ckpt."""
-    root = slgcm_fixtures.write_dataset(tmp_path_factory.mktemp("gridnav-ds") / "ds", dt=DT)
-    return slgcm_fixtures._train_smoke(root, tmp_path_factory.mktemp("gridnav-run"), seed=7)
+def dataset(tmp_path_factory, slgcm_fixtures):
+    """A dataset of 20-step trajectories on a 2 m square at dt = 0.1 s (slgcm's test writer)."""
+    return slgcm_fixtures.write_dataset(tmp_path_factory.mktemp("gridnav-ds") / "ds", dt=DT)
+
+
+@pytest.fixture(scope="session")
+def checkpoint(tmp_path_factory, slgcm_fixtures, dataset):
+    """A smoke network trained for 20 steps (seed 7) on :func:`dataset`: its last.ckpt."""
+    return slgcm_fixtures._train_smoke(dataset, tmp_path_factory.mktemp("gridnav-run"), seed=7)
+
+
+#: The fixture network's arena for trajgen's environment: the 2 m square of :func:`dataset`.
+ARENA_2M = {"arena": {"side_m": 2.0}, "start_half_width_m": 0.4}
 
 
 @pytest.fixture(scope="session")

@@ -51,7 +51,15 @@ def _home(args: argparse.Namespace) -> None:
     from gridnav.run import HomeConfig, run_home
 
     out = Path(args.out)
-    config = HomeConfig(env_id=args.env, backend=args.backend, outbound_m=args.outbound, noise_scales=args.noise,
+    import json
+
+    try:
+        env_config = json.loads(args.env_config)
+    except ValueError:
+        raise GridnavError(f"expected --env-config as a JSON object, got {args.env_config!r}") from None
+    if not isinstance(env_config, dict):
+        raise GridnavError(f"expected --env-config as a JSON object, got {args.env_config!r}")
+    config = HomeConfig(env_id=args.env, backend=args.backend, env_config=env_config, outbound_m=args.outbound, noise_scales=args.noise,
                         trials=args.trials, probes=args.probes, probe_outbound_m=args.probe_outbound,
                         probe_noise=args.probe_noise, seed=args.seed, workers=args.workers,
                         homing=Homing(arrive_radius_m=args.arrive_radius, max_steps=args.max_steps),
@@ -87,6 +95,8 @@ def main(argv: list[str] | None = None) -> None:
                       help="Gymnasium id of the robot's environment (module:id imports the registering module)")
     home.add_argument("--backend", default="kinematic", choices=("kinematic", "physics"),
                       help="the environment's simulator (kinematic: about 5x faster)")
+    home.add_argument("--env-config", default="{}",
+                      help='more fields of the environment config as JSON, e.g. \'{"arena": {"side_m": 2.0}}\'')
     home.add_argument("--outbound", type=_floats, default=(5.0, 10.0, 20.0, 40.0),
                       help="outbound path lengths, m, comma-separated (default 5,10,20,40)")
     home.add_argument("--noise", type=_floats, default=(0.0, 1.0, 3.0),

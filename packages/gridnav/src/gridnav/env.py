@@ -32,6 +32,9 @@ def make_env(env_id: str = DEFAULT_ENV, **kwargs: Any) -> gymnasium.Env:
             f"use an id such as {DEFAULT_ENV!r} (module:id imports the module that registers it)"
         raise EnvError(f"expected a registered Gymnasium environment id, got {env_id!r} "
                        f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); {hint}") from None
+    except (ValueError, TypeError) as exc:  # the environment refused its config (trajgen: ConfigError)
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise EnvError(f"expected a config {env_id} accepts, got {kwargs.get('config')!r}: {first}") from None
 
 
 def observed_velocity(obs: dict, *, odometry: bool = False) -> tuple[float, float]:

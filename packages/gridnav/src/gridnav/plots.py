@@ -61,7 +61,7 @@ def example_paths(paths: dict, arena: Arena, *, trials: int = 3, title: str = ""
     idx = sorted({int(k.split("/")[0]) for k in paths})[:trials]
     fig, axes = _figure(1, len(idx), figsize=(4.2 * len(idx), 4.4), squeeze=False)
     ring = np.vstack([arena.boundary, arena.boundary[:1]])
-    for ax, i in zip(axes[0], idx):
+    for ax, i in zip(axes[0], idx, strict=True):
         ax.plot(ring[:, 0], ring[:, 1], color="k", lw=1)
         for hole in arena.holes:
             h = np.vstack([hole, hole[:1]])

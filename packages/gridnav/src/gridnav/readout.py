@@ -110,8 +110,8 @@ class Readout:
     @torch.no_grad()
     def vector(self, g_now, g_goal) -> np.ndarray:
         """Goal vectors (..., 2) m from g now and at the goal, each (..., U)."""
-        a = (torch.as_tensor(np.asarray(g_now, dtype=np.float32)) - self.mean) / self.std
-        b = (torch.as_tensor(np.asarray(g_goal, dtype=np.float32)) - self.mean) / self.std
+        a = (torch.as_tensor(np.array(g_now, dtype=np.float32)) - self.mean) / self.std
+        b = (torch.as_tensor(np.array(g_goal, dtype=np.float32)) - self.mean) / self.std
         return self.net(torch.cat([a, b], -1)).numpy().astype(np.float64)
 
     def save(self, path: str | Path) -> None:
@@ -144,6 +144,15 @@ def train_readout(acts_path: str | Path, meta: StepMeta, params: ReadoutTraining
     input is [g_a, g_b], the target ``position_b − position_a`` (m). ``info["holdout_median_error_m"]`` is the
     median distance between predicted and true vectors over 20,000 pairs of held-out trajectories.
     """
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small matrices: more threads only spin against each other on a shared host
+    try:
+        return _train(acts_path, meta, params)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(acts_path: str | Path, meta: StepMeta, params: ReadoutTraining) -> Readout:
     g, pos, traj = load_acts(acts_path, meta, params.max_samples)
     rng = np.random.default_rng(params.seed)
     n_traj = int(traj.max()) + 1

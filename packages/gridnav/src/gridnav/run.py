@@ -45,6 +45,9 @@ class HomeConfig:
     env_id : str
         Gymnasium id (``module:id`` imports the registering module).
     backend : {"kinematic", "physics"}
+    env_config : dict
+        More fields of the environment's config (e.g. ``{"arena": {"side_m": 2.0}}``); ``backend``, ``dt_s``
+        (the network's), ``n_steps`` and ``noise`` are set by the run.
     outbound_m : tuple of float
         Outbound path lengths (m).
     noise_scales : tuple of float
@@ -65,6 +68,7 @@ class HomeConfig:
 
     env_id: str
     backend: str = "kinematic"
+    env_config: dict = field(default_factory=dict)
     outbound_m: tuple[float, ...] = (5.0, 10.0, 20.0, 40.0)
     noise_scales: tuple[float, ...] = (0.0, 1.0, 3.0)
     trials: int = 100
@@ -159,10 +163,8 @@ def _run_condition(config: HomeConfig, bundle: Bundle, cond: Condition, out: Pat
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     kit, arena = _kit(bundle, out)
-    probe = make_env(config.env_id, config={"backend": config.backend})
-    settings = env_settings(probe)
-    probe.close()
-    env_config = {"backend": config.backend, "dt_s": kit.net.meta.dt_s, "n_steps": 10**9,
+    settings = _settings(config, kit.net.meta.dt_s)
+    env_config = {**config.env_config, "backend": config.backend, "dt_s": kit.net.meta.dt_s, "n_steps": 10**9,
                   "noise": scaled_noise(settings.noise, cond.noise_scale)}
     env, home_env = make_env(config.env_id, config=env_config), make_env(config.env_id, config=env_config)
     wanted = probe_estimators(cond.probe)
@@ -184,6 +186,15 @@ def _run_condition(config: HomeConfig, bundle: Bundle, cond: Condition, out: Pat
     _atomic(out / "paths" / f"{cond.key}.npz", lambda p: np.savez_compressed(open(p, "wb"), **kept))
     _atomic(out / "parts" / f"{cond.key}.parquet", lambda p: pq.write_table(table, p))
     return cond.key, time.perf_counter() - t0
+
+
+def _settings(config: HomeConfig, dt_s: float):
+    """The environment's settings at the network's control period (made once, closed again)."""
+    probe = make_env(config.env_id, config={**config.env_config, "backend": config.backend, "dt_s": dt_s})
+    try:
+        return env_settings(probe)
+    finally:
+        probe.close()
 
 
 def _worker_init() -> None:
@@ -222,13 +233,11 @@ def run_home(config: HomeConfig, bundles: list[Bundle], out: str | Path) -> Path
     names = [b.name for b in bundles]
     if len(set(names)) != len(names):
         raise GridnavError(f"expected networks with distinct names, got {names}; put them in folders of their own")
-    probe = make_env(config.env_id, config={"backend": config.backend})
-    settings = env_settings(probe)
-    probe.close()
-    check_config(config, settings.speed_mps * settings.dt_s)
     nets = {}
     for b in bundles:
         net = OnlineNetwork(b.step)
+        settings = _settings(config, net.meta.dt_s)
+        check_config(config, settings.speed_mps * settings.dt_s)
         if not np.allclose(net.meta.extent, settings.extent, atol=1e-6):
             raise GridnavError(f"expected an environment whose arena is {b.name}'s training arena "
                                f"{net.meta.extent.tolist()} m, got {settings.extent.tolist()} m in {config.env_id}")
