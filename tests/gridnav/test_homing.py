@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from gridnav import OnlineNetwork, make_env
 from gridnav.arena import Arena
 from gridnav.drive import Exploration, Homing
