@@ -33,12 +33,12 @@ def _envs(noise_scale):
     return settings, make_env(config=config), make_env(config=config)
 
 
-def _trials(kit, noise_scale, n, probe="none", outbound=3.0, copy_env=True, homing=Homing()):
+def _trials(kit, noise_scale, n, probe="none", outbound=3.0, copy_env=True, homing=None):
     (k, arena) = kit
     settings, env, home_env = _envs(noise_scale)
     try:
         out = [run_trial(Trial(i, 11, outbound, probe, probe_estimators(probe), settings.speed_mps, DT, EXPLORE,
-                               homing, copy_env=copy_env), k, arena, env, home_env) for i in range(n)]
+                               homing or Homing(), copy_env=copy_env), k, arena, env, home_env) for i in range(n)]
     finally:
         env.close()
         home_env.close()
