@@ -6,7 +6,12 @@ runs it one step at a time through ``gridnav.OnlineNetwork`` on a random egocent
 network's batch forward (``slgcm.outputs.export.run_network``) over trajectories of the same steps; both on one
 thread, alternately, and prints the medians of each rate and their ratio.
 
-    .venv/bin/python bench/gridnav_online.py CKPT [--steps 2000] [--batch 100] [--reps 5]
+Then the closed loop itself: ``--trials`` homing trials of ``gridnav.homing.run_trial`` (20 m outbound, default
+odometry noise, the kinematic robot, the trained and the untrained network online, every estimator but the
+readout), timed whole: environment steps, explorer, controller and the networks. Its rate is network steps
+(both networks, outbound and homing) per second of the whole loop, against the batch forward of the same run.
+
+    .venv/bin/python bench/gridnav_online.py CKPT [--steps 2000] [--batch 100] [--reps 5] [--trials 10]
 """
 
 from __future__ import annotations
@@ -33,12 +38,47 @@ def walk(n: int, steps: int, dt: float, rng: np.random.Generator) -> np.ndarray:
     return np.stack([v, np.sin(w * dt), np.cos(w * dt)], axis=-1).astype(np.float32)
 
 
+def closed_loop(step_file: Path, ckpt: Path, trials: int) -> tuple[float, float]:
+    """Network steps and environment steps per second of whole homing trials (one untimed trial first)."""
+    from gridnav import make_env
+    from gridnav.arena import Arena
+    from gridnav.env import env_settings, scaled_noise
+    from gridnav.homing import Kit, Trial, run_trial
+
+    net = OnlineNetwork(step_file)
+    untrained = OnlineNetwork(write_step_function(ckpt, step_file.with_name("untrained.pt"), untrained_network=True))
+    kit = Kit(net, untrained)
+    arena = Arena.from_geometry(net.meta.geometry, net.meta.extent)
+    base = make_env(config={"backend": "kinematic", "dt_s": net.meta.dt_s})
+    settings = env_settings(base)
+    base.close()
+    config = {"backend": "kinematic", "dt_s": net.meta.dt_s, "n_steps": 10**9, "noise": scaled_noise(settings.noise, 1)}
+    env, home_env = make_env(config=config), make_env(config=config)
+    names = ("oracle", "odometry", "place", "untrained")
+
+    def run(i: int) -> int:
+        rows, paths = run_trial(Trial(i, 0, 20.0, "none", names, settings.speed_mps, settings.dt_s, copy_env=True),
+                                kit, arena, env, home_env)
+        return len(paths["outbound"]) - 1 + sum(r["homing_steps"] for r in rows)  # environment steps
+
+    run(10**6)
+    n0, u0, env_steps = net.total_steps, untrained.total_steps, 0
+    t = time.perf_counter()
+    for i in range(trials):
+        env_steps += run(i)
+    secs = time.perf_counter() - t
+    env.close()
+    home_env.close()
+    return (net.total_steps - n0 + untrained.total_steps - u0) / secs, env_steps / secs
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ckpt", type=Path)
     ap.add_argument("--steps", type=int, default=2000, help="online steps per repetition")
     ap.add_argument("--batch", type=int, default=100, help="trajectories of --steps // 10 steps in the batch pass")
     ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--trials", type=int, default=10, help="closed-loop homing trials (20 m outbound)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     loaded = load_checkpoint(args.ckpt)
@@ -62,12 +102,16 @@ def main() -> None:
             with torch.no_grad():
                 run_network(loaded.net, loaded.place, loaded.hd, block)
             batch.append(args.batch * t_batch / (time.perf_counter() - t))
+        loop_rate, env_rate = closed_loop(Path(tmp) / "step.pt", args.ckpt, args.trials)
     on, ba = statistics.median(online[1:]), statistics.median(batch[1:])
     print(f"network: {loaded.net.hidden_size if hasattr(loaded.net, 'hidden_size') else '?'} LSTM units, "
           f"{loaded.place.n_cells} place cells; one thread")
     print(f"online (gridnav.OnlineNetwork.step): {on:,.0f} steps/s (aim >= 1,000)")
     print(f"batch forward (run_network, {args.batch} x {t_batch} steps): {ba:,.0f} trajectory-steps/s")
     print(f"online / batch: {on / ba:.3f}")
+    print(f"closed loop ({args.trials} homing trials, 20 m outbound, environment and controller included): "
+          f"{loop_rate:,.0f} network steps/s (aim >= 1,000), {env_rate:,.0f} environment steps/s; "
+          f"{loop_rate / ba:.3f} of the batch forward")
 
 
 if __name__ == "__main__":

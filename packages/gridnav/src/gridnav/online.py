@@ -81,7 +81,8 @@ class OnlineNetwork:
     def __init__(self, path: str | Path):
         self.module, self.meta = load_step_function(path)
         self._state: tuple[torch.Tensor, torch.Tensor] | None = None
-        self.steps = 0
+        self.steps = 0  # since the last reset
+        self.total_steps = 0  # since loading (what a benchmark counts)
 
     @torch.no_grad()
     def reset(self, position, heading: float) -> None:
@@ -103,6 +104,7 @@ class OnlineNetwork:
         h, c, g, pos, hd = self.module.step(self._state[0], self._state[1], x)
         self._state = (h, c)
         self.steps += 1
+        self.total_steps += 1
         return Estimate(pos[0].numpy().astype(np.float64), float(hd[0]), g[0].numpy().copy())
 
     def snapshot(self) -> tuple[torch.Tensor, torch.Tensor, int]:
