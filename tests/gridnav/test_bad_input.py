@@ -12,6 +12,9 @@ import torch
 
 from gridnav import EnvError, StepFileError, load_step_function, make_env
 
+# one worker trains the fixture network (conftest) and runs every test that needs it
+pytestmark = pytest.mark.xdist_group("gridnav")
+
 BIN = Path(sys.executable).parent
 
 

@@ -11,6 +11,9 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+# one worker trains the fixture network (conftest) and runs every test that needs it
+pytestmark = pytest.mark.xdist_group("gridnav")
+
 BIN = Path(sys.executable).parent
 ENV_2M = json.dumps({"arena": {"side_m": 2.0}, "start_half_width_m": 0.4})  # the fixture network's 2 m square
 SMALL = ["--env-config", ENV_2M, "--trials", "2", "--outbound", "1,2", "--noise", "0,1", "--max-steps", "60",

@@ -17,6 +17,9 @@ from gridnav import (
     vector_error,
 )
 
+# one worker trains the fixture network (conftest) and runs every test that needs it
+pytestmark = pytest.mark.xdist_group("gridnav")
+
 DT = 0.1  # the fixtures' step (s): conftest.DT
 
 

@@ -11,6 +11,9 @@ from gridnav.drive import Exploration, Homing
 from gridnav.env import env_settings, scaled_noise
 from gridnav.homing import Kit, Trial, probe_estimators, run_trial
 
+# one worker trains the fixture network (conftest) and runs every test that needs it
+pytestmark = pytest.mark.xdist_group("gridnav")
+
 DT = 0.1  # the fixtures' step (s): conftest.DT
 # The 6.4 m square, not the fixture network's 2 m one: there the Husky touches the walls, where dead reckoning is no
 # longer exact, and these tests need it exact. The network's estimates are meaningless here; nothing tested needs them.

@@ -12,6 +12,9 @@ from gridnav import DEFAULT_ENV, GridnavError, OnlineNetwork, ego_velocity, load
 from slgcm.outputs.export import run_network
 from slgcm.training.build import load_checkpoint
 
+# one worker trains the fixture network (conftest) and runs every test that needs it
+pytestmark = pytest.mark.xdist_group("gridnav")
+
 DT = 0.1  # the fixtures' step (s): conftest.DT
 
 
