@@ -59,7 +59,7 @@ def error_vs_outbound(rows: list[dict]):
 def example_paths(paths: dict, arena: Arena, *, trials: int = 3, title: str = ""):
     """Outbound (grey) and each estimator's return path (true positions) of the first ``trials`` trials."""
     idx = sorted({int(k.split("/")[0]) for k in paths})[:trials]
-    fig, axes = _figure(1, len(idx), figsize=(4.2 * len(idx), 4.4), squeeze=False)
+    fig, axes = _figure(1, len(idx), figsize=(4.2 * len(idx) + 1.4, 4.4), squeeze=False)
     ring = np.vstack([arena.boundary, arena.boundary[:1]])
     for ax, i in zip(axes[0], idx, strict=True):
         ax.plot(ring[:, 0], ring[:, 1], color="k", lw=1)
@@ -77,9 +77,8 @@ def example_paths(paths: dict, arena: Arena, *, trials: int = 3, title: str = ""
         ax.plot(out[-1, 0], out[-1, 1], "s", color="w", mec="k", ms=6, label="homing starts", zorder=5)
         ax.set_aspect("equal")
         ax.set_title(f"trial {i}", fontsize=9)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    axes[0, 0].legend(fontsize=7, loc="lower left")
+        ax.axis("off")
+    axes[0, -1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.suptitle(title)
     fig.tight_layout()
     return fig
@@ -95,14 +94,12 @@ def probes_figure(rows: list[dict]):
     fig, ax = _figure(figsize=(7.5, 3.8))
     ests = [e for e in COLOURS if any(r["estimator"] == e and r["probe"] != "none" for r in rows)]
     width = 0.8 / max(len(ests), 1)
-    for k, est in enumerate(ests):
-        for j, probe in enumerate(probes):
-            r = next((r for r in rows if r["probe"] == probe and r["estimator"] == est
-                      and (r["noise_scale"], r["outbound_m"]) == at), None)
-            if r is None:
-                continue
-            x = j + (k - (len(ests) - 1) / 2) * width
-            ax.bar(x, r["success_1m"], width, color=COLOURS[est], label=est if j == 0 or probe == probes[0] else None)
+    for j, probe in enumerate(probes):
+        here = [r for e in ests for r in rows if r["probe"] == probe and r["estimator"] == e
+                and (r["noise_scale"], r["outbound_m"]) == at]
+        for k, r in enumerate(here):  # the bars of a group centred on its tick
+            x = j + (k - (len(here) - 1) / 2) * width
+            ax.bar(x, r["success_1m"], width, color=COLOURS[r["estimator"]], label=r["estimator"])
             ax.errorbar(x, r["success_1m"], yerr=[[r["success_1m"] - r["success_1m_lo"]],
                                                    [r["success_1m_hi"] - r["success_1m"]]], color="k", capsize=2)
             if probe == "fake_goal":
@@ -115,6 +112,6 @@ def probes_figure(rows: list[dict]):
                  fontsize=9)
     handles, labels = ax.get_legend_handles_labels()
     uniq = dict(zip(labels, handles, strict=True))
-    ax.legend(uniq.values(), uniq.keys(), fontsize=8)
+    ax.legend(uniq.values(), uniq.keys(), fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
     return fig
