@@ -88,3 +88,21 @@ def test_bad_arrays_and_parameters_are_typed_errors():
         DeadReckoning(0.0)
     with pytest.raises(GridnavError, match="expected lin_vel and yaw_rate of shape"):
         dead_reckon(np.zeros(2), 0.0, np.zeros(5), np.zeros(4), DeadReckoning(0.1))
+
+
+def test_the_online_dead_reckoner_equals_the_batch_one():
+    from gridnav.estimators import DeadReckoner
+
+    rng = np.random.default_rng(4)
+    v, w = rng.uniform(0, 1, 50), rng.uniform(-2, 2, 50)
+    pos, hd = dead_reckon([0.3, -0.1], 0.7, v, w, DeadReckoning(0.2))
+    online = DeadReckoner([0.3, -0.1], 0.7, DeadReckoning(0.2))
+    steps = []
+    for a, b in zip(v, w, strict=True):
+        online.step(a, b)
+        steps.append((online.pos.copy(), online.hd))
+    np.testing.assert_allclose(np.array([p for p, _ in steps]), pos, atol=1e-12)
+    np.testing.assert_allclose((np.array([h for _, h in steps]) + np.pi) % (2 * np.pi) - np.pi, hd, atol=1e-12)
+    twin = online.copy()
+    twin.step(1.0, 0.0)
+    assert not np.array_equal(twin.pos, online.pos)  # a copy does not share its state
