@@ -77,6 +77,9 @@ def test_home_resumes_and_refuses_another_config(run, checkpoint, dataset):
     (["--env-config", "{oops"], "expected --env-config as a JSON object"),
     (["--env-config", json.dumps({"arena": {"side_m": 6.4}})], "expected an environment whose arena is"),
     (["--probes", "dance"], "expected probes among fake_goal, lesion_top, lesion_random"),
+    (["--outbound", "5,5"], "expected distinct outbound lengths, got 5.0, 5.0"),
+    (["--noise", "-1"], "expected noise scales >= 0"),
+    (["--probes", "lesion_top"], "expected a score table for the lesion probes, got none for net"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, step_file, capsys, extra, msg):
     from gridnav.cli import main
@@ -104,3 +107,18 @@ def test_an_export_of_another_version_is_refused(tmp_path, step_file):
     torch.jit.save(module, str(tmp_path / "net" / "step.pt"), _extra_files={"meta.json": json.dumps(header)})
     p = _home(tmp_path / "net", "--out", tmp_path / "out", "--env-config", ENV_2M)
     assert p.returncode == 2 and "expected step-function format version 1, got 2" in p.stderr
+
+
+def test_a_rerun_resumes_whatever_its_workers():
+    from gridnav.run import _identity
+
+    record = {"config": {"seed": 0, "workers": 1, "trials": 3},
+              "networks": {"a": {"step": "x/step.pt", "step_sha256": "ab", "seed": 7, "global_step": 20,
+                                 "velocity_input": "egocentric", "untrained": None, "acts": "x/acts.h5",
+                                 "scores": None}}}
+    moved = {"config": {**record["config"], "workers": 2},
+             "networks": {"a": {**record["networks"]["a"], "step": "/abs/x/step.pt", "acts": "/abs/x/acts.h5"}}}
+    assert _identity(moved) == _identity(record)
+    other = {**record, "config": {**record["config"], "trials": 4}}
+    retrained = {**record, "networks": {"a": {**record["networks"]["a"], "step_sha256": "cd"}}}
+    assert _identity(other) != _identity(record) and _identity(retrained) != _identity(record)

@@ -111,3 +111,16 @@ def test_the_summary_pools_networks_per_condition():
     assert r["success_1m"] == 0.75 and r["success_0_5m"] == 0.5 and r["spl"] == pytest.approx(0.525)
     assert r["success_1m_by_network"] == {"a": 1.0, "b": 0.5}
     assert r["angle_error_deg"] == pytest.approx(np.degrees(0.15))
+
+
+def test_the_windows_of_one_trajectory_stay_on_one_side_of_the_split(tmp_path):
+    from gridnav.readout import load_acts
+
+    path = tmp_path / "w.h5"
+    with h5py.File(path, "w") as f:  # 6 windows of 3 trajectories (ids 40, 12, 7), as a windowed export writes them
+        f["activations"] = np.zeros((6, 5, U), np.float32)
+        f["positions"] = np.zeros((6, 5, 2), np.float32)
+        f["traj_id"] = np.array([40, 40, 12, 12, 7, 7])
+        f["place_cell_centres"], f["seed"] = np.zeros((4, 2)), 5
+    _, _, groups = load_acts(path, _meta(), 10_000)
+    np.testing.assert_array_equal(groups, np.repeat([0, 0, 1, 1, 2, 2], 5))

@@ -25,6 +25,7 @@ import numpy as np
 from gridnav.arena import Arena
 from gridnav.drive import Exploration, Explorer, Homing, check_commands, steer
 from gridnav.env import ego_velocity, observed_velocity
+from gridnav.errors import EnvError
 from gridnav.estimators import DeadReckoner, vector_error
 from gridnav.online import OnlineNetwork
 from gridnav.params import DeadReckoning
@@ -207,7 +208,9 @@ def run_trial(trial: Trial, kit: Kit, arena: Arena, env: gymnasium.Env,
             obs = end_obs
         else:
             obs = _replay(home_env, env_seed, start, hd0, actions)
-        assert np.array_equal(obs["position"], end_obs["position"]), "the environment did not replay the outbound"
+        if not np.array_equal(obs["position"], end_obs["position"]):
+            raise EnvError(f"expected {type(env.unwrapped).__name__} to replay the outbound exactly from its seed, got "
+                           f"{obs['position']} against {end_obs['position']}; use a deterministic environment")
         e, eu = est, est_u
         now = _Memory(*_pose(obs), dr_h, e, eu, mask, given)
         vec0, _ = _vector(name, now, goal, kit)

@@ -69,7 +69,8 @@ def load_acts(path: str | Path, meta: StepMeta, max_samples: int) -> tuple[np.nd
     g : numpy.ndarray of shape (n, U) float32
     positions : numpy.ndarray of shape (n, 2) float32, metres
     trajectory : numpy.ndarray of shape (n,) int64
-        Which trajectory each sample is from (for a split by trajectory).
+        Which dataset trajectory each sample is from (its ``traj_id``, numbered by first appearance), so that the
+        held-out split keeps whole trajectories out, windows of one trajectory included.
     """
     import h5py
 
@@ -83,6 +84,7 @@ def load_acts(path: str | Path, meta: StepMeta, max_samples: int) -> tuple[np.nd
             p = np.asarray(pos[:take], dtype=np.float32).reshape(-1, 2)
             centres = np.asarray(f["place_cell_centres"][()], dtype=np.float64)
             seed = int(f["seed"][()]) if "seed" in f else -1
+            ids = np.asarray(f["traj_id"][:take], dtype=np.int64) if "traj_id" in f else np.full(take, -1)
     except (OSError, KeyError) as exc:
         raise GridnavError(f"expected an activations file (slgcm-export CKPT --data DIR --out acts.h5), got {path} "
                            f"({type(exc).__name__}: {exc})") from None
@@ -91,7 +93,19 @@ def load_acts(path: str | Path, meta: StepMeta, max_samples: int) -> tuple[np.nd
         raise GridnavError(f"expected activations of the step function's network (U={meta.bottleneck_size}, seed "
                            f"{meta.seed}, its place cells), got U={u}, seed {seed} and other place cells in {path}; "
                            "export both from the same checkpoint")
-    return g, p, np.repeat(np.arange(take), t)
+    return g, p, np.repeat(_trajectory_groups(ids), t)
+
+
+def _trajectory_groups(ids: np.ndarray) -> np.ndarray:
+    """Group index of each row, (rows,): rows of the same dataset trajectory (the windows of a windowed export)
+    share one, numbered by first appearance; rows without an id (−1) are a trajectory each."""
+    rows = np.arange(len(ids))
+    if np.all(ids >= 0):
+        _, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+        rank = np.empty(len(first), dtype=np.int64)
+        rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+        return rank[inverse.reshape(-1)]
+    return rows
 
 
 def _mlp(u: int, hidden: int) -> nn.Sequential:

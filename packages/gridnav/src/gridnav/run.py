@@ -104,6 +104,12 @@ def conditions(config: HomeConfig, networks: list[str]) -> list[Condition]:
 
 def check_config(config: HomeConfig, step_m: float) -> None:
     """One-line errors for a config that cannot run (``step_m``: the robot's step, m)."""
+    for name, values in (("outbound lengths", config.outbound_m), ("noise scales", config.noise_scales),
+                         ("probes", config.probes)):
+        if len(set(values)) != len(values):
+            raise GridnavError(f"expected distinct {name}, got {', '.join(map(str, values))}")
+    if any(not s >= 0 for s in (*config.noise_scales, config.probe_noise)):
+        raise GridnavError(f"expected noise scales >= 0, got {config.noise_scales} and probe noise {config.probe_noise}")
     bad = [o for o in (*config.outbound_m, config.probe_outbound_m) if not (step_m <= o <= MAX_OUTBOUND_M)]
     if bad:
         raise GridnavError(f"expected outbound lengths of at least one control step ({step_m:g} m) and at most "
@@ -133,19 +139,19 @@ def _versions() -> dict:
             "gymnasium": gymnasium.__version__, "python": sys.version.split()[0]}
 
 
-_KITS: dict[str, tuple[Kit, Arena]] = {}  # per worker process: the networks already loaded
+_KITS: dict[tuple[str, str, str], tuple[Kit, Arena]] = {}  # per worker process: the networks already loaded
 
 
-def _kit(bundle: Bundle, out: Path) -> tuple[Kit, Arena]:
-    if bundle.name not in _KITS:
+def _kit(bundle: Bundle, out: Path, seed: int) -> tuple[Kit, Arena]:
+    key = (bundle.name, str(bundle.step), str(out))
+    if key not in _KITS:
         net = OnlineNetwork(bundle.step)
         untrained = OnlineNetwork(bundle.untrained) if bundle.untrained else None
         readout_file = out / "networks" / bundle.name / "readout.pt"
         readout = Readout.load(readout_file) if readout_file.is_file() else None
-        masks = lesion_masks(bundle.scores, net.meta.bottleneck_size) if bundle.scores else {}
-        _KITS[bundle.name] = (Kit(net, untrained, readout, masks),
-                              Arena.from_geometry(net.meta.geometry, net.meta.extent))
-    return _KITS[bundle.name]
+        masks = lesion_masks(bundle.scores, net.meta.bottleneck_size, seed=seed) if bundle.scores else {}
+        _KITS[key] = (Kit(net, untrained, readout, masks), Arena.from_geometry(net.meta.geometry, net.meta.extent))
+    return _KITS[key]
 
 
 def _atomic(path: Path, write) -> None:
@@ -162,7 +168,7 @@ def _run_condition(config: HomeConfig, bundle: Bundle, cond: Condition, out: Pat
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    kit, arena = _kit(bundle, out)
+    kit, arena = _kit(bundle, out, config.seed)
     settings = _settings(config, kit.net.meta.dt_s)
     env_config = {**config.env_config, "backend": config.backend, "dt_s": kit.net.meta.dt_s, "n_steps": 10**9,
                   "noise": scaled_noise(settings.noise, cond.noise_scale)}
@@ -183,7 +189,11 @@ def _run_condition(config: HomeConfig, bundle: Bundle, cond: Condition, out: Pat
     meta = {"network": cond.network, "network_seed": kit.net.meta.seed, "noise_scale": cond.noise_scale,
             "backend": config.backend}
     table = pa.Table.from_pylist([{**meta, **r} for r in rows])
-    _atomic(out / "paths" / f"{cond.key}.npz", lambda p: np.savez_compressed(open(p, "wb"), **kept))
+    def save_paths(p: Path) -> None:
+        with open(p, "wb") as f:
+            np.savez_compressed(f, **kept)
+
+    _atomic(out / "paths" / f"{cond.key}.npz", save_paths)
     _atomic(out / "parts" / f"{cond.key}.parquet", lambda p: pq.write_table(table, p))
     return cond.key, time.perf_counter() - t0
 
@@ -245,16 +255,21 @@ def run_home(config: HomeConfig, bundles: list[Bundle], out: str | Path) -> Path
                         "global_step": net.meta.global_step, "velocity_input": net.meta.velocity_input,
                         "untrained": str(b.untrained) if b.untrained else None,
                         "acts": str(b.acts) if b.acts else None, "scores": str(b.scores) if b.scores else None}
-        if "lesion_top" in config.probes and b.scores is None or "fake_goal" in config.probes and b.acts is None:
-            print(f"gridnav: {b.name} has no {'scores.parquet' if b.scores is None else 'acts.h5'}: its probes that "
-                  "need it lack the readout or the lesion (docs/gridnav.md, 'Inputs')", file=sys.stderr)
+        if any(p.startswith("lesion") for p in config.probes) and b.scores is None:
+            raise GridnavError(f"expected a score table for the lesion probes, got none for {b.name}; put "
+                               "scores.parquet (gridstats score acts.h5 --out scores.parquet) in its folder, or pass "
+                               "--data with a checkpoint")
+        if b.acts is None:
+            print(f"gridnav: {b.name} has no acts.h5: no readout for it (docs/gridnav.md, 'Inputs')", file=sys.stderr)
     record = {"config": json.loads(json.dumps(asdict(config))), "networks": nets}
+    if out.exists() and not out.is_dir():
+        raise GridnavError(f"expected --out to be a folder, got a file at {out}")
     cfg_path = out / "config.json"
     if cfg_path.is_file():
         old = json.loads(cfg_path.read_text())
-        if old != record:
+        if _identity(old) != _identity(record):
             raise GridnavError(f"expected {out} to hold this run or none, got another run's config.json there; "
-                               "use another --out or delete it")
+                               "use another --out, or delete the whole folder (its parts belong to that run)")
     else:
         _atomic(cfg_path, lambda p: p.write_text(json.dumps(record, indent=2, sort_keys=True)))
     readouts = _prepare_readouts(config, bundles, out)
@@ -285,6 +300,14 @@ def run_home(config: HomeConfig, bundles: list[Bundle], out: str | Path) -> Path
     path = out / "homing.parquet"
     _atomic(path, lambda p: pq.write_table(table, p))
     return path
+
+
+def _identity(record: dict) -> dict:
+    """What must match for a rerun to resume: the config but ``workers``, the networks by content."""
+    config = {k: v for k, v in record["config"].items() if k != "workers"}
+    nets = {name: {k: n[k] for k in ("step_sha256", "seed", "global_step", "velocity_input")} | {
+        k: n[k] is not None for k in ("untrained", "acts", "scores")} for name, n in record["networks"].items()}
+    return {"config": config, "networks": nets}
 
 
 def _progress(done: int, total: int, key: str, secs: float, t0: float) -> None:
