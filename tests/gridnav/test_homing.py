@@ -36,12 +36,13 @@ def _envs(noise_scale):
     return settings, make_env(config=config), make_env(config=config)
 
 
-def _trials(kit, noise_scale, n, probe="none", outbound=3.0, copy_env=True, homing=None):
+def _trials(kit, noise_scale, n, probe="none", outbound=3.0, copy_env=True, homing=None, steer_heading="auto"):
     (k, arena) = kit
     settings, env, home_env = _envs(noise_scale)
     try:
         out = [run_trial(Trial(i, 11, outbound, probe, probe_estimators(probe), settings.speed_mps, DT, EXPLORE,
-                               homing or Homing(), copy_env=copy_env), k, arena, env, home_env) for i in range(n)]
+                               homing or Homing(), copy_env=copy_env, steer_heading=steer_heading), k, arena, env, home_env)
+               for i in range(n)]
     finally:
         env.close()
         home_env.close()
@@ -112,3 +113,20 @@ def test_the_fake_goal_and_lesions(kit):
     assert [{c: r[c] for c in keys} for r in _by(spared, "place")] == \
         [{c: r[c] for c in keys} for r in _by(intact, "place")]
     assert [r["vector_error_m"] for r in _by(silenced, "place")] != [r["vector_error_m"] for r in _by(intact, "place")]
+
+
+def test_the_network_estimators_may_steer_by_the_odometry_heading(kit):
+    from gridnav.errors import GridnavError
+    from gridnav.homing import steering_by_odometry
+
+    assert not steering_by_odometry("auto", "egocentric") and steering_by_odometry("auto", "allocentric")
+    assert steering_by_odometry("odometry", "egocentric") and not steering_by_odometry("network", "allocentric")
+    with pytest.raises(GridnavError, match="expected a steering heading among auto, network, odometry"):
+        steering_by_odometry("compass", "egocentric")
+    network, _ = _trials(kit, 1.0, 2, steer_heading="network")
+    odometry, _ = _trials(kit, 1.0, 2, steer_heading="odometry")
+    for name in ("oracle", "odometry"):  # they steer by their own heading either way
+        assert _by(network, name) == _by(odometry, name)
+    # the goal vector at the start of homing is the network's either way; the path it then drives is not
+    assert [r["vector_error_m"] for r in _by(network, "place")] == [r["vector_error_m"] for r in _by(odometry, "place")]
+    assert [r["homing_path_m"] for r in _by(network, "place")] != [r["homing_path_m"] for r in _by(odometry, "place")]

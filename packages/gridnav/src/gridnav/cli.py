@@ -62,6 +62,7 @@ def _home(args: argparse.Namespace) -> None:
     config = HomeConfig(env_id=args.env, backend=args.backend, env_config=env_config, outbound_m=args.outbound, noise_scales=args.noise,
                         trials=args.trials, probes=args.probes, probe_outbound_m=args.probe_outbound,
                         probe_noise=args.probe_noise, seed=args.seed, workers=args.workers,
+                        steer_heading=args.steer_heading,
                         homing=Homing(arrive_radius_m=args.arrive_radius, max_steps=args.max_steps),
                         readout=ReadoutTraining(steps=args.readout_steps, seed=args.seed))
     bundles = [resolve_bundle(p, out, data=args.data) for p in args.networks]
@@ -110,6 +111,9 @@ def main(argv: list[str] | None = None) -> None:
     home.add_argument("--arrive-radius", type=float, default=0.3,
                       help="stop when the estimated goal vector is shorter than this, m (default 0.3)")
     home.add_argument("--max-steps", type=int, default=300, help="give up homing after this many steps")
+    home.add_argument("--steer-heading", default="auto", choices=("auto", "network", "odometry"),
+                      help="what place, readout and untrained steer by: the network's decoded heading, the "
+                           "odometry's, or auto (the odometry's for a network given its heading, else the network's)")
     home.add_argument("--readout-steps", type=int, default=3000, help="Adam steps of the readout's training")
     home.add_argument("--seed", type=int, default=0, help="seeds the trials, the readout and the random lesion")
     home.add_argument("--workers", type=int, default=1, help="conditions run at once, one process and core each")

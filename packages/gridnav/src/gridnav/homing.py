@@ -25,7 +25,7 @@ import numpy as np
 from gridnav.arena import Arena
 from gridnav.drive import Exploration, Explorer, Homing, check_commands, steer
 from gridnav.env import ego_velocity, observed_velocity
-from gridnav.errors import EnvError
+from gridnav.errors import EnvError, GridnavError
 from gridnav.estimators import DeadReckoner, vector_error
 from gridnav.online import OnlineNetwork
 from gridnav.params import DeadReckoning
@@ -36,6 +36,19 @@ __all__ = ["Kit", "Trial", "run_trial", "PROBES", "probe_estimators"]
 #: Probe conditions: none, a goal memory taken elsewhere, and lesions of g (docs/gridnav.md, "Probes").
 PROBES = ("none", "fake_goal", "lesion_top", "lesion_random")
 SUCCESS_M = (0.5, 1.0)
+
+
+#: What the network estimators steer by: ``network``, their decoded heading; ``odometry``, the dead-reckoned
+#: heading (their goal vector still the network's); ``auto``, the odometry's for a network given its heading
+#: (allocentric input, whose heading readout is not needed and may be untrained), the network's otherwise.
+STEER_HEADINGS = ("auto", "network", "odometry")
+
+
+def steering_by_odometry(steer_heading: str, velocity_input: str) -> bool:
+    """Whether the network estimators steer by the odometry's heading (:data:`STEER_HEADINGS`)."""
+    if steer_heading not in STEER_HEADINGS:
+        raise GridnavError(f"expected a steering heading among {', '.join(STEER_HEADINGS)}, got {steer_heading!r}")
+    return steer_heading == "odometry" or steer_heading == "auto" and velocity_input != "egocentric"
 
 
 def probe_estimators(probe: str) -> tuple[str, ...]:
@@ -71,6 +84,7 @@ class Trial:
     exploration: Exploration = Exploration()
     homing: Homing = Homing()
     copy_env: bool = False  # fork the outbound's end by copy.deepcopy (the kinematic backend) instead of a replay
+    steer_heading: str = "auto"  # the network estimators' heading: "network", "odometry", or "auto" (see STEER_HEADINGS)
 
 
 class _Memory:
@@ -152,7 +166,7 @@ def run_trial(trial: Trial, kit: Kit, arena: Arena, env: gymnasium.Env,
     step_m = trial.speed_mps * trial.dt_s
     n_out = int(np.ceil(trial.outbound_m / step_m - 1e-9)) + 1  # step 1 is the home visit
     need_u = "untrained" in trial.estimators and kit.untrained is not None
-    given = kit.net.meta.velocity_input != "egocentric"
+    given = steering_by_odometry(trial.steer_heading, kit.net.meta.velocity_input)
     # the fake goal: a step from the second half of the outbound (drawn now, so the draws do not depend on the path)
     fake_k = int(rng.integers(n_out // 2, max(n_out // 2 + 1, n_out - n_out // 8)))
 

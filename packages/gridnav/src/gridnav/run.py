@@ -26,7 +26,7 @@ from gridnav.bundle import Bundle, lesion_masks
 from gridnav.drive import Exploration, Homing
 from gridnav.env import env_settings, make_env, scaled_noise
 from gridnav.errors import GridnavError
-from gridnav.homing import PROBES, Kit, Trial, probe_estimators, run_trial
+from gridnav.homing import PROBES, Kit, Trial, probe_estimators, run_trial, steering_by_odometry
 from gridnav.online import OnlineNetwork
 from gridnav.readout import Readout, ReadoutTraining, train_readout
 
@@ -64,6 +64,8 @@ class HomeConfig:
     workers : int
     n_paths : int
         Trials per condition whose paths are kept for the figures.
+    steer_heading : {"auto", "network", "odometry"}
+        What the network estimators steer by (:data:`gridnav.homing.STEER_HEADINGS`).
     """
 
     env_id: str
@@ -78,6 +80,7 @@ class HomeConfig:
     seed: int = 0
     workers: int = 1
     n_paths: int = 3
+    steer_heading: str = "auto"
     exploration: Exploration = field(default_factory=Exploration)
     homing: Homing = field(default_factory=Homing)
     readout: ReadoutTraining = field(default_factory=ReadoutTraining)
@@ -117,6 +120,7 @@ def check_config(config: HomeConfig, step_m: float) -> None:
     unknown = [p for p in config.probes if p not in PROBES or p == "none"]
     if unknown:
         raise GridnavError(f"expected probes among {', '.join(PROBES[1:])}, got {', '.join(unknown)}")
+    steering_by_odometry(config.steer_heading, "egocentric")  # a one-line error for an unknown choice
     if config.trials < 1 or config.workers < 1:
         raise GridnavError(f"expected trials >= 1 and workers >= 1, got {config.trials} and {config.workers}")
 
@@ -178,7 +182,8 @@ def _run_condition(config: HomeConfig, bundle: Bundle, cond: Condition, out: Pat
     try:
         for i in range(config.trials):
             trial = Trial(i, config.seed, cond.outbound_m, cond.probe, wanted, settings.speed_mps,
-                          kit.net.meta.dt_s, config.exploration, config.homing, copy_env=config.backend == "kinematic")
+                          kit.net.meta.dt_s, config.exploration, config.homing, copy_env=config.backend == "kinematic",
+                          steer_heading=config.steer_heading)
             trial_rows, paths = run_trial(trial, kit, arena, env, home_env)
             rows += trial_rows
             if i < config.n_paths:
@@ -304,7 +309,7 @@ def run_home(config: HomeConfig, bundles: list[Bundle], out: str | Path) -> Path
 
 def _identity(record: dict) -> dict:
     """What must match for a rerun to resume: the config but ``workers``, the networks by content."""
-    config = {k: v for k, v in record["config"].items() if k != "workers"}
+    config = {"steer_heading": "auto", **{k: v for k, v in record["config"].items() if k != "workers"}}
     nets = {name: {k: n[k] for k in ("step_sha256", "seed", "global_step", "velocity_input")} | {
         k: n[k] is not None for k in ("untrained", "acts", "scores")} for name, n in record["networks"].items()}
     return {"config": config, "networks": nets}
