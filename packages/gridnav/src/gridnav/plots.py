@@ -26,6 +26,8 @@ def _figure(*args, **kwargs):
 
 def error_vs_outbound(rows: list[dict]):
     """Final distance (mean, 95 % CI) and success within 1 m against outbound length: one column per noise scale."""
+    from matplotlib.ticker import NullFormatter
+
     rows = [r for r in rows if r["probe"] == "none"]
     noises = sorted({r["noise_scale"] for r in rows})
     fig, axes = _figure(2, len(noises), figsize=(4.2 * len(noises), 6.4), squeeze=False, sharex=True)
@@ -49,6 +51,10 @@ def error_vs_outbound(rows: list[dict]):
         axes[1, j].set_xscale("log")
         axes[1, j].set_xticks(sorted({r["outbound_m"] for r in rows}))
         axes[1, j].set_xticklabels([f"{v:g}" for v in sorted({r["outbound_m"] for r in rows})])
+        axes[1, j].xaxis.set_minor_formatter(NullFormatter())
+        axes[0, j].set_yscale("log")  # the untrained null sits far above: a log axis keeps the others apart
+        axes[0, j].set_yticks([0.25, 0.5, 1, 2, 4], ["0.25", "0.5", "1", "2", "4"])
+        axes[0, j].yaxis.set_minor_formatter(NullFormatter())
         axes[1, j].axhline(0.9, color="0.7", lw=0.8, ls="--")
     axes[0, 0].legend(fontsize=8)
     fig.suptitle("homing: mean final distance and success (95 % CI), networks pooled")
