@@ -47,27 +47,44 @@ def bad_files(tmp_path, step_file):
     }
 
 
-CLI_CASES = ("version", "junk")
+CLI_CASES = ("version", "junk")  # the console script on "version", gridnav.cli.main in this process on "junk"
+
+
+def _in_process(argv, capsys):
+    """``gridnav ARGV`` in this process (a process each costs 2 s of imports): (exit status, stdout, stderr)."""
+    from gridnav.cli import main
+
+    try:
+        main(argv)
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 @pytest.mark.parametrize("case", ["version", "format", "junk", "headerless", "missing", "folder", "incomplete"])
-def test_a_bad_step_file_is_one_line_and_exit_2(bad_files, case):
+def test_a_bad_step_file_is_one_line_and_exit_2(bad_files, case, capsys):
     path, msg = bad_files[case]
     with pytest.raises(StepFileError, match=msg):
         load_step_function(path)
     if case not in CLI_CASES:  # a process each costs 2 s of imports: the CLI on two of them
         return
-    p = subprocess.run([str(BIN / "gridnav"), "info", str(path)], capture_output=True, text=True)
-    assert p.returncode == 2, p.stderr
-    assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0
-    assert p.stderr.startswith("gridnav: error: expected") and msg in p.stderr
+    if case == "version":
+        p = subprocess.run([str(BIN / "gridnav"), "info", str(path)], capture_output=True, text=True)
+        code, err = p.returncode, p.stderr
+    else:
+        code, _, err = _in_process(["info", str(path)], capsys)
+    assert code == 2, err
+    assert "Traceback" not in err and err.strip().count("\n") == 0
+    assert err.startswith("gridnav: error: expected") and msg in err
 
 
-def test_info_prints_the_header(step_file):
-    p = subprocess.run([str(BIN / "gridnav"), "info", str(step_file)], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
-    assert "step function v1, egocentric input (3), LSTM 16, linear layer 32" in p.stdout
-    assert "dt 0.1 s" in p.stdout and "seed 7, step 20" in p.stdout
+def test_info_prints_the_header(step_file, capsys):
+    code, out, err = _in_process(["info", str(step_file)], capsys)
+    assert code == 0, err
+    assert "step function v1, egocentric input (3), LSTM 16, linear layer 32" in out
+    assert "dt 0.1 s" in out and "seed 7, step 20" in out
 
 
 @pytest.mark.parametrize("env_id", ["trajgen/NoSuchArena-v0", "nosuchmodule:trajgen/HuskySquare-v0"])
@@ -81,9 +98,19 @@ def test_an_unregistered_environment_id_is_a_typed_error(env_id):
     (["--step-function", "{tmp}/no/step.pt"], "expected an existing directory for {tmp}/no/step.pt, got none"),
     (["--step-function", "{tmp}/step.pt", "--data", "{tmp}/nodata"], "expected a dataset directory"),
 ])
-def test_slgcm_export_bad_step_function_input_is_exit_2(checkpoint, tmp_path, args, msg):
+def test_slgcm_export_bad_step_function_input_is_exit_2(checkpoint, tmp_path, monkeypatch, args, msg):
     args = [a.format(tmp=tmp_path) for a in args]
-    p = subprocess.run([str(BIN / "slgcm-export"), str(checkpoint), *args], capture_output=True, text=True,
-                       cwd=tmp_path)
-    assert p.returncode == 2 and "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0
-    assert msg.format(tmp=tmp_path) in p.stderr
+    if not args:  # the console script once; the app in this process otherwise (2 s of imports a process)
+        p = subprocess.run([str(BIN / "slgcm-export"), str(checkpoint), *args], capture_output=True, text=True,
+                           cwd=tmp_path)
+        code, err = p.returncode, p.stderr
+    else:
+        from typer.testing import CliRunner
+
+        from slgcm.outputs.cli import export_app
+
+        monkeypatch.chdir(tmp_path)
+        r = CliRunner().invoke(export_app, [str(checkpoint), *args])
+        code, err = r.exit_code, r.stderr
+    assert code == 2 and "Traceback" not in err and err.strip().count("\n") == 0, err
+    assert msg.format(tmp=tmp_path) in err

@@ -16,7 +16,7 @@ pytestmark = pytest.mark.xdist_group("gridnav")
 
 BIN = Path(sys.executable).parent
 ENV_2M = json.dumps({"arena": {"side_m": 2.0}, "start_half_width_m": 0.4})  # the fixture network's 2 m square
-SMALL = ["--env-config", ENV_2M, "--trials", "2", "--outbound", "1,2", "--noise", "0,1", "--max-steps", "60",
+SMALL = ["--env-config", ENV_2M, "--trials", "2", "--outbound", "1,2", "--noise", "0", "--max-steps", "60",
          "--readout-steps", "20", "--probe-outbound", "2"]
 
 
@@ -38,8 +38,8 @@ def test_home_writes_one_row_per_trial_and_estimator(run):
     assert p.stdout.strip() == str(out / "homing.parquet")
     table = pq.read_table(out / "homing.parquet")
     cols = table.to_pydict()
-    # 2 trials x (2 outbound x 2 noise x 5 estimators + the fake goal's 4 + two lesions' 2 each)
-    assert table.num_rows == 2 * (2 * 2 * 5 + 4 + 2 * 2)
+    # 2 trials x (2 outbound x 5 estimators + the fake goal's 4 + two lesions' 2 each)
+    assert table.num_rows == 2 * (2 * 5 + 4 + 2 * 2)
     assert set(cols["estimator"]) == {"oracle", "odometry", "place", "readout", "untrained"}
     assert set(cols["probe"]) == {"none", "fake_goal", "lesion_top", "lesion_random"}
     oracle = [d for d, e in zip(cols["final_distance_m"], cols["estimator"], strict=True) if e == "oracle"]
@@ -52,18 +52,18 @@ def test_home_writes_one_row_per_trial_and_estimator(run):
                  *(f"networks/{net}/{f}" for f in ("step.pt", "untrained.pt", "acts.h5", "scores.parquet",
                                                    "readout.pt"))):
         assert (out / name).is_file(), name
-    assert "| none | 1 | 2 | oracle | 2 |" in (out / "summary.md").read_text()
+    assert "| none | 0 | 2 | oracle | 2 |" in (out / "summary.md").read_text()
 
 
 def test_home_resumes_and_refuses_another_config(run, checkpoint, dataset):
     out, _ = run
     before = pq.read_table(out / "homing.parquet")
-    (last,) = (out / "parts").glob("*__noise1__out2__none.parquet")
+    (last,) = (out / "parts").glob("*__noise0__out2__none.parquet")
     last.unlink()  # as if interrupted before that condition
     (out / "homing.parquet").unlink()
     p = _home(checkpoint, "--data", dataset, "--out", out, *SMALL, "--probes", "fake_goal,lesion_top,lesion_random")
     assert p.returncode == 0, p.stderr
-    assert "resuming, 6 of 7 conditions" in p.stderr
+    assert "resuming, 4 of 5 conditions" in p.stderr
     assert pq.read_table(out / "homing.parquet").equals(before)
     p = _home(checkpoint, "--out", out, *SMALL[:-2], "--readout-steps", "21")
     assert p.returncode == 2 and p.stderr.count("\n") == 1

@@ -161,7 +161,7 @@ def test_bad_window_steps_is_a_config_error(dataset_parquet, k):
 
 
 @pytest.mark.faults
-@pytest.mark.parametrize("k", [0, T + 1])
+@pytest.mark.parametrize("k", [T + 1])  # every bad k is checked in process above; the console script once
 def test_bad_window_steps_gives_one_line_and_exit_2(dataset_parquet, tmp_path, k):
     env = dict(os.environ, OMP_NUM_THREADS="1")
     p = subprocess.run([str(Path(sys.executable).parent / "slgcm-train"), "experiment=smoke",
