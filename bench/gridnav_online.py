@@ -40,20 +40,16 @@ def walk(n: int, steps: int, dt: float, rng: np.random.Generator) -> np.ndarray:
 
 def closed_loop(step_file: Path, ckpt: Path, trials: int) -> tuple[float, float]:
     """Network steps and environment steps per second of whole homing trials (one untimed trial first)."""
-    from gridnav import make_env
+    from gridnav import DEFAULT_ENV
     from gridnav.arena import Arena
-    from gridnav.env import env_settings, scaled_noise
+    from gridnav.env import homing_envs
     from gridnav.homing import Kit, Trial, run_trial
 
     net = OnlineNetwork(step_file)
     untrained = OnlineNetwork(write_step_function(ckpt, step_file.with_name("untrained.pt"), untrained_network=True))
     kit = Kit(net, untrained)
     arena = Arena.from_geometry(net.meta.geometry, net.meta.extent)
-    base = make_env(config={"backend": "kinematic", "dt_s": net.meta.dt_s})
-    settings = env_settings(base)
-    base.close()
-    config = {"backend": "kinematic", "dt_s": net.meta.dt_s, "n_steps": 10**9, "noise": scaled_noise(settings.noise, 1)}
-    env, home_env = make_env(config=config), make_env(config=config)
+    settings, env, home_env = homing_envs(DEFAULT_ENV, {"backend": "kinematic", "dt_s": net.meta.dt_s}, 1.0)
     names = ("oracle", "odometry", "place", "untrained")
 
     def run(i: int) -> int:

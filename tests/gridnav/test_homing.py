@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gridnav import OnlineNetwork, make_env
+from gridnav import DEFAULT_ENV, OnlineNetwork
 from gridnav.arena import Arena
 from gridnav.drive import Exploration, Homing
-from gridnav.env import env_settings, scaled_noise
+from gridnav.env import homing_envs
 from gridnav.homing import Kit, Trial, probe_estimators, run_trial
 
 # one worker trains the fixture network (conftest) and runs every test that needs it
@@ -27,18 +27,9 @@ def kit(step_file):
     return Kit(net, OnlineNetwork(step_file)), Arena.from_geometry(SQUARE)
 
 
-def _envs(noise_scale):
-    base = make_env(config={"backend": "kinematic", "dt_s": DT})
-    settings = env_settings(base)
-    base.close()
-    config = {"backend": "kinematic", "dt_s": DT, "n_steps": 10**6,
-              "noise": scaled_noise(settings.noise, noise_scale)}
-    return settings, make_env(config=config), make_env(config=config)
-
-
 def _trials(kit, noise_scale, n, probe="none", outbound=3.0, copy_env=True, homing=None, steer_heading="auto"):
     (k, arena) = kit
-    settings, env, home_env = _envs(noise_scale)
+    settings, env, home_env = homing_envs(DEFAULT_ENV, {"backend": "kinematic", "dt_s": DT}, noise_scale)
     try:
         out = [run_trial(Trial(i, 11, outbound, probe, probe_estimators(probe), settings.speed_mps, DT, EXPLORE,
                                homing or Homing(), copy_env=copy_env, steer_heading=steer_heading), k, arena, env, home_env)

@@ -11,8 +11,8 @@ import numpy as np
 
 from gridnav.errors import EnvError
 
-__all__ = ["DEFAULT_ENV", "EnvSettings", "env_settings", "make_env", "ego_velocity", "observed_velocity",
-           "scaled_noise"]
+__all__ = ["DEFAULT_ENV", "EnvSettings", "env_settings", "homing_envs", "make_env", "ego_velocity",
+           "observed_velocity", "probe_settings", "scaled_noise"]
 
 #: trajgen's square arena. The ``module:id`` form makes gymnasium import ``trajgen`` by name, which registers the
 #: id; gridnav's own code never imports it (tests/test_architecture.py).
@@ -101,3 +101,23 @@ def scaled_noise(default: dict, scale: float) -> dict:
     if not scale >= 0:
         raise EnvError(f"expected a noise scale >= 0, got {scale}")
     return {**default, "enabled": True, **{k: float(v) * scale for k, v in default.items() if "std" in k}}
+
+
+def probe_settings(env_id: str, config: dict) -> EnvSettings:
+    """:class:`EnvSettings` of ``env_id`` made with ``config`` (its default noise), the environment closed again."""
+    probe = make_env(env_id, config=config)
+    try:
+        return env_settings(probe)
+    finally:
+        probe.close()
+
+
+def homing_envs(env_id: str, config: dict, noise_scale: float) -> tuple[EnvSettings, gymnasium.Env, gymnasium.Env]:
+    """The settings of ``env_id`` under ``config``, and two environments of it for a homing condition.
+
+    Both get ``config`` with the default noise times ``noise_scale`` (:func:`scaled_noise`) and episodes that never
+    end (``n_steps`` 10⁹): the outbound runs in the first, the returns in the second (``gridnav.homing.run_trial``).
+    """
+    settings = probe_settings(env_id, config)
+    full = {**config, "n_steps": 10**9, "noise": scaled_noise(settings.noise, noise_scale)}
+    return settings, make_env(env_id, config=full), make_env(env_id, config=full)

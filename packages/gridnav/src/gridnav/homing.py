@@ -124,6 +124,11 @@ def _vector(name: str, now: _Memory, goal: _Memory, kit: Kit) -> tuple[np.ndarra
     raise ValueError(name)
 
 
+def _path_length(path: np.ndarray) -> float:
+    """Length (m) of a polyline of positions (n, 2) m."""
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
 def _pose(obs) -> tuple[np.ndarray, float]:
     return obs["position"].astype(np.float64), float(obs["heading"][0])
 
@@ -165,16 +170,15 @@ def run_trial(trial: Trial, kit: Kit, arena: Arena, env: gymnasium.Env,
     mask = kit.masks.get(trial.probe)
     step_m = trial.speed_mps * trial.dt_s
     n_out = int(np.ceil(trial.outbound_m / step_m - 1e-9)) + 1  # step 1 is the home visit
-    need_u = "untrained" in trial.estimators and kit.untrained is not None
+    untrained = kit.untrained if "untrained" in trial.estimators else None  # run only when its estimator is
     given = steering_by_odometry(trial.steer_heading, kit.net.meta.velocity_input)
     # the fake goal: a step from the second half of the outbound (drawn now, so the draws do not depend on the path)
     fake_k = int(rng.integers(n_out // 2, max(n_out // 2 + 1, n_out - n_out // 8)))
 
     obs, _ = env.reset(seed=env_seed, options={"position": start, "heading": hd0})
     kit.net.reset(start, hd0)
-    if need_u:
-        assert kit.untrained is not None
-        kit.untrained.reset(start, hd0)
+    if untrained is not None:
+        untrained.reset(start, hd0)
     dr = DeadReckoner(start, hd0, dr_params)
     actions: list[int] = []
     outbound = [start]
@@ -190,7 +194,7 @@ def run_trial(trial: Trial, kit: Kit, arena: Arena, env: gymnasium.Env,
         ego = ego_velocity(v, w, trial.dt_s)
         dr.step(v, w)  # first: dr.hd is then the heading over this step, what an allocentric network is given
         est = _lesioned(kit, kit.net.step(ego, heading=dr.hd), mask)
-        est_u = kit.untrained.step(ego, heading=dr.hd) if need_u and kit.untrained is not None else None
+        est_u = untrained.step(ego, heading=dr.hd) if untrained is not None else None
         outbound.append(_pose(obs)[0])
         if k == 0:
             home = _Memory(*_pose(obs), dr, est, est_u, mask, given)
@@ -200,31 +204,31 @@ def run_trial(trial: Trial, kit: Kit, arena: Arena, env: gymnasium.Env,
     goal = fake if trial.probe == "fake_goal" else home
     end_obs = obs
     snap = kit.net.snapshot()
-    snap_u = kit.untrained.snapshot() if need_u and kit.untrained is not None else None
+    snap_u = untrained.snapshot() if untrained is not None else None
     dr_end = dr.copy()
     out_path = np.asarray(outbound)
     base = {"trial": trial.index, "trial_seed": trial.seed, "probe": trial.probe, "outbound_m": trial.outbound_m,
-            "outbound_path_m": float(np.linalg.norm(np.diff(out_path, axis=0), axis=1).sum()),
+            "outbound_path_m": _path_length(out_path),
             "home_x": float(home.true_pos[0]), "home_y": float(home.true_pos[1]),
             "goal_x": float(goal.true_pos[0]), "goal_y": float(goal.true_pos[1]),
             "start_x": float(end_obs["position"][0]), "start_y": float(end_obs["position"][1])}
 
     rows, paths = [], {"outbound": out_path}
     for name in trial.estimators:
-        if name == "readout" and kit.readout is None or name == "untrained" and not need_u:
+        if name == "readout" and kit.readout is None or name == "untrained" and untrained is None:
             continue
         kit.net.restore(snap)
-        if snap_u is not None and kit.untrained is not None:
-            kit.untrained.restore(snap_u)
+        if untrained is not None and snap_u is not None:
+            untrained.restore(snap_u)
         dr_h = dr_end.copy()
         if trial.copy_env:
             home_env = copy.deepcopy(env)
             obs = end_obs
         else:
             obs = _replay(home_env, env_seed, start, hd0, actions)
-        if not np.array_equal(obs["position"], end_obs["position"]):
-            raise EnvError(f"expected {type(env.unwrapped).__name__} to replay the outbound exactly from its seed, got "
-                           f"{obs['position']} against {end_obs['position']}; use a deterministic environment")
+            if not np.array_equal(obs["position"], end_obs["position"]):
+                raise EnvError(f"expected {type(env.unwrapped).__name__} to replay the outbound exactly from its seed, "
+                               f"got {obs['position']} against {end_obs['position']}; use a deterministic environment")
         e, eu = est, est_u
         now = _Memory(*_pose(obs), dr_h, e, eu, mask, given)
         vec0, _ = _vector(name, now, goal, kit)
@@ -245,15 +249,15 @@ def run_trial(trial: Trial, kit: Kit, arena: Arena, env: gymnasium.Env,
             dr_h.step(v, w)
             if name in ("place", "readout"):
                 e = _lesioned(kit, kit.net.step(ego_velocity(v, w, trial.dt_s), heading=dr_h.hd), mask)
-            elif name == "untrained" and kit.untrained is not None:
-                eu = kit.untrained.step(ego_velocity(v, w, trial.dt_s), heading=dr_h.hd)
+            elif name == "untrained" and untrained is not None:
+                eu = untrained.step(ego_velocity(v, w, trial.dt_s), heading=dr_h.hd)
             now = _Memory(*_pose(obs), dr_h, e, eu, mask, given)
             path.append(now.true_pos)
         path_arr = np.asarray(path)
-        driven = float(np.linalg.norm(np.diff(path_arr, axis=0), axis=1).sum())
+        driven = _path_length(path_arr)
         final = float(np.linalg.norm(goal.true_pos - now.true_pos))
         shortest = float(np.linalg.norm(truth0))
-        success = final <= 1.0
+        success = final <= SUCCESS_M[1]
         rows.append({**base, "estimator": name,
                      "true_vector_m": shortest, "vector_error_m": float(dist), "angle_error_rad": float(angle),
                      "length_error_m": float(length), "final_distance_m": final,

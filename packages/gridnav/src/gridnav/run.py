@@ -24,11 +24,12 @@ import numpy as np
 from gridnav.arena import Arena
 from gridnav.bundle import Bundle, lesion_masks
 from gridnav.drive import Exploration, Homing
-from gridnav.env import env_settings, make_env, scaled_noise
+from gridnav.env import homing_envs, probe_settings
 from gridnav.errors import GridnavError
 from gridnav.homing import PROBES, Kit, Trial, probe_estimators, run_trial, steering_by_odometry
 from gridnav.online import OnlineNetwork
 from gridnav.readout import Readout, ReadoutTraining, train_readout
+from gridnav.stepfile import StepMeta
 
 __all__ = ["HomeConfig", "Condition", "conditions", "run_home", "MAX_OUTBOUND_M"]
 
@@ -173,10 +174,7 @@ def _run_condition(config: HomeConfig, bundle: Bundle, cond: Condition, out: Pat
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     kit, arena = _kit(bundle, out, config.seed)
-    settings = _settings(config, kit.net.meta.dt_s)
-    env_config = {**config.env_config, "backend": config.backend, "dt_s": kit.net.meta.dt_s, "n_steps": 10**9,
-                  "noise": scaled_noise(settings.noise, cond.noise_scale)}
-    env, home_env = make_env(config.env_id, config=env_config), make_env(config.env_id, config=env_config)
+    settings, env, home_env = homing_envs(config.env_id, _env_config(config, kit.net.meta.dt_s), cond.noise_scale)
     wanted = probe_estimators(cond.probe)
     rows, kept = [], {}
     try:
@@ -203,13 +201,9 @@ def _run_condition(config: HomeConfig, bundle: Bundle, cond: Condition, out: Pat
     return cond.key, time.perf_counter() - t0
 
 
-def _settings(config: HomeConfig, dt_s: float):
-    """The environment's settings at the network's control period (made once, closed again)."""
-    probe = make_env(config.env_id, config={**config.env_config, "backend": config.backend, "dt_s": dt_s})
-    try:
-        return env_settings(probe)
-    finally:
-        probe.close()
+def _env_config(config: HomeConfig, dt_s: float) -> dict:
+    """The environment's config of a run at the network's control period ``dt_s``."""
+    return {**config.env_config, "backend": config.backend, "dt_s": dt_s}
 
 
 def _worker_init() -> None:
@@ -219,8 +213,8 @@ def _worker_init() -> None:
     torch.set_num_threads(1)
 
 
-def _prepare_readouts(config: HomeConfig, bundles: list[Bundle], out: Path) -> dict:
-    """Train (or reuse) each network's readout; ``{name: info}``."""
+def _prepare_readouts(config: HomeConfig, bundles: list[Bundle], metas: dict[str, StepMeta], out: Path) -> dict:
+    """Train (or reuse) each network's readout (``metas``: the step files' headers by name); ``{name: info}``."""
     infos = {}
     for b in bundles:
         if b.acts is None:
@@ -229,10 +223,9 @@ def _prepare_readouts(config: HomeConfig, bundles: list[Bundle], out: Path) -> d
         if path.is_file():
             infos[b.name] = Readout.load(path).info
             continue
-        net = OnlineNetwork(b.step)
         print(f"gridnav: training the readout of {b.name} on {b.acts} ({config.readout.steps} steps)",
               file=sys.stderr)
-        readout = train_readout(b.acts, net.meta, config.readout)
+        readout = train_readout(b.acts, metas[b.name], config.readout)
         path.parent.mkdir(parents=True, exist_ok=True)
         readout.save(path)
         infos[b.name] = readout.info
@@ -248,10 +241,11 @@ def run_home(config: HomeConfig, bundles: list[Bundle], out: str | Path) -> Path
     names = [b.name for b in bundles]
     if len(set(names)) != len(names):
         raise GridnavError(f"expected networks with distinct names, got {names}; put them in folders of their own")
-    nets = {}
+    nets, metas = {}, {}
     for b in bundles:
         net = OnlineNetwork(b.step)
-        settings = _settings(config, net.meta.dt_s)
+        metas[b.name] = net.meta
+        settings = probe_settings(config.env_id, _env_config(config, net.meta.dt_s))
         check_config(config, settings.speed_mps * settings.dt_s)
         if not np.allclose(net.meta.extent, settings.extent, atol=1e-6):
             raise GridnavError(f"expected an environment whose arena is {b.name}'s training arena "
@@ -277,7 +271,7 @@ def run_home(config: HomeConfig, bundles: list[Bundle], out: str | Path) -> Path
                                "use another --out, or delete the whole folder (its parts belong to that run)")
     else:
         _atomic(cfg_path, lambda p: p.write_text(json.dumps(record, indent=2, sort_keys=True)))
-    readouts = _prepare_readouts(config, bundles, out)
+    readouts = _prepare_readouts(config, bundles, metas, out)
     by_name = {b.name: b for b in bundles}
     todo = [c for c in conditions(config, names) if not (out / "parts" / f"{c.key}.parquet").is_file()]
     total = len(conditions(config, names))
